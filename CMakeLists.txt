@@ -1,0 +1,93 @@
+cmake_minimum_required(VERSION 3.18...3.31)
+
+# The version flows from pyproject.toml (scikit-build-core passes it); a plain
+# CMake build reads it from pyproject.toml so both agree.
+if(DEFINED SKBUILD_PROJECT_VERSION)
+  set(EPHC_VERSION "${SKBUILD_PROJECT_VERSION}")
+else()
+  file(READ "${CMAKE_CURRENT_SOURCE_DIR}/pyproject.toml" _ephc_pyproject)
+  string(REGEX MATCH "\nversion = \"([0-9]+\\.[0-9]+\\.[0-9]+)\"" _ "${_ephc_pyproject}")
+  set(EPHC_VERSION "${CMAKE_MATCH_1}")
+endif()
+project(ephc VERSION ${EPHC_VERSION} LANGUAGES C CXX)
+
+option(EPHC_BUILD_PYTHON "Build the pybind11 extension ephc._core" OFF)
+option(EPHC_BUILD_TESTS "Build the C++ tests (ctest)" ON)
+option(EPHC_BUILD_BENCH "Build the C++ microbenchmarks" OFF)
+option(EPHC_NATIVE "Compile for this machine's CPU (-march=native); not portable" OFF)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+# Eigen 3.4: cmeel-eigen (PyPI) installs its CMake config under
+# <site-packages>/cmeel.prefix; scikit-build-core puts site-packages on
+# CMAKE_PREFIX_PATH, so look below every prefix for a cmeel.prefix folder.
+foreach(_prefix IN LISTS CMAKE_PREFIX_PATH)
+  if(EXISTS "${_prefix}/cmeel.prefix")
+    list(APPEND CMAKE_PREFIX_PATH "${_prefix}/cmeel.prefix")
+  endif()
+endforeach()
+if(NOT Eigen3_DIR)
+  find_package(Python COMPONENTS Interpreter QUIET)
+  if(Python_Interpreter_FOUND)
+    execute_process(
+      COMMAND "${Python_EXECUTABLE}" -c "import cmeel, os; print(os.path.join(os.path.dirname(cmeel.__file__), '..', 'cmeel.prefix'))"
+      OUTPUT_VARIABLE _cmeel_prefix OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET RESULT_VARIABLE _cmeel_rc)
+    if(_cmeel_rc EQUAL 0 AND EXISTS "${_cmeel_prefix}")
+      list(APPEND CMAKE_PREFIX_PATH "${_cmeel_prefix}")
+    endif()
+  endif()
+endif()
+find_package(Eigen3 3.4 CONFIG REQUIRED)
+message(STATUS "ephc ${PROJECT_VERSION}: Eigen ${Eigen3_VERSION} from ${Eigen3_DIR}")
+
+configure_file(cpp/include/ephc/version.h.in "${CMAKE_CURRENT_BINARY_DIR}/generated/ephc/version.h" @ONLY)
+
+set(EPHC_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion)
+
+add_library(ephc_core STATIC
+  cpp/src/error.cpp
+  cpp/src/curve.cpp
+  cpp/src/activation.cpp
+  cpp/src/delay_line.cpp
+  cpp/src/schedule.cpp
+  cpp/src/hybrid_control.cpp
+  cpp/src/force_curves.cpp
+  cpp/src/controller.cpp
+  cpp/src/mat156.cpp
+  cpp/src/muscle_set.cpp
+)
+target_include_directories(ephc_core PUBLIC
+  "${CMAKE_CURRENT_SOURCE_DIR}/cpp/include"
+  "${CMAKE_CURRENT_BINARY_DIR}/generated")
+target_link_libraries(ephc_core PUBLIC Eigen3::Eigen)
+target_compile_options(ephc_core PRIVATE ${EPHC_WARNINGS})
+if(EPHC_NATIVE)
+  target_compile_options(ephc_core PUBLIC -march=native)
+endif()
+
+if(EPHC_BUILD_PYTHON)
+  find_package(Python COMPONENTS Interpreter Development.Module REQUIRED)
+  find_package(pybind11 CONFIG REQUIRED)
+  pybind11_add_module(_core
+    cpp/bindings/module.cpp
+    cpp/bindings/expose_curve.cpp
+    cpp/bindings/expose_activation.cpp
+    cpp/bindings/expose_mat156.cpp
+    cpp/bindings/expose_controller.cpp)
+  target_link_libraries(_core PRIVATE ephc_core)
+  install(TARGETS _core DESTINATION ephc)
+endif()
+
+if(EPHC_BUILD_TESTS)
+  enable_testing()
+  add_executable(ephc_cpp_tests tests/cpp/test_core.cpp)
+  target_link_libraries(ephc_cpp_tests PRIVATE ephc_core)
+  target_compile_options(ephc_cpp_tests PRIVATE ${EPHC_WARNINGS})
+  add_test(NAME ephc_cpp_tests COMMAND ephc_cpp_tests)
+endif()

@@ -1,0 +1,226 @@
+#include <pybind11/eigen.h>
+#include <pybind11/stl.h>
+
+#include "ephc/controller.h"
+#include "ephc/error.h"
+#include "expose.h"
+
+namespace ephc::bindings {
+
+namespace {
+
+/// Outputs of one step, each shape (n,). The arrays the properties return
+/// are views of this object's memory: step(..., out=result) overwrites them.
+struct StepResult {
+  explicit StepResult(Eigen::Index n)
+      : stimulation(n), calcium(n), activation(n), stress(n), force(n) {}
+  Eigen::ArrayXd stimulation, calcium, activation, stress, force;
+  StepOutputs outputs() {
+    return {stimulation.data(), calcium.data(), activation.data(), stress.data(), force.data()};
+  }
+};
+
+py::array view(Eigen::ArrayXd& a, const py::handle& owner) {
+  return py::array_t<double>(a.size(), a.data(), owner);
+}
+
+// A schedule value: a number, a Curve (same for all muscles), or a sequence
+// of n numbers and Curves.
+std::vector<ScheduleEntry> to_schedule(const py::handle& value, Eigen::Index n, const char* name) {
+  auto entry = [name](const py::handle& item, Eigen::Index i) -> ScheduleEntry {
+    if (py::isinstance<Curve>(item)) return {0.0, item.cast<std::shared_ptr<Curve>>()};
+    try {
+      return {py::cast<double>(item), nullptr};
+    } catch (const py::cast_error&) {
+      throw py::type_error(std::string(name) + (i >= 0 ? "[" + std::to_string(i) + "]" : std::string()) +
+                           " must be a number or an ephc.Curve, got " +
+                           py::str(py::type::of(item)).cast<std::string>());
+    }
+  };
+  if (py::isinstance<Curve>(value) || py::isinstance<py::float_>(value) || py::isinstance<py::int_>(value))
+    return std::vector<ScheduleEntry>(static_cast<std::size_t>(n), entry(value, -1));
+  if (py::isinstance<py::array>(value) && py::array(py::reinterpret_borrow<py::array>(value)).ndim() == 0)
+    return std::vector<ScheduleEntry>(static_cast<std::size_t>(n), entry(value, -1));
+  if (!py::isinstance<py::sequence>(value) && !py::isinstance<py::array>(value))
+    throw py::type_error(std::string(name) + " must be a number, an ephc.Curve or a sequence of n_muscles of them");
+  std::vector<ScheduleEntry> entries;
+  Eigen::Index i = 0;
+  for (const py::handle item : value) entries.push_back(entry(item, i++));
+  check_size(name, static_cast<Eigen::Index>(entries.size()), n);
+  return entries;
+}
+
+Eigen::ArrayXd per_muscle(const py::handle& value, Eigen::Index n, const char* name) {
+  const auto a = py::array_t<double, py::array::forcecast>::ensure(value);
+  if (!a) throw py::type_error(std::string(name) + " must be a number or an array of numbers");
+  if (a.ndim() == 0) return Eigen::ArrayXd::Constant(n, *a.data());
+  if (a.ndim() != 1) throw InputError(name, -1, std::string(name) + " must be a scalar or 1-D (n_muscles,)");
+  check_size(name, a.shape(0), n);
+  return Eigen::Map<const Eigen::ArrayXd, 0, Eigen::InnerStride<>>(
+      a.data(), n, Eigen::InnerStride<>(a.strides(0) / static_cast<py::ssize_t>(sizeof(double))));
+}
+
+using InputArray = py::array_t<double, py::array::c_style | py::array::forcecast>;
+
+const double* vector_input(const InputArray& a, Eigen::Index n, const char* name) {
+  if (a.ndim() != 1) throw InputError(name, -1, std::string(name) + " must be 1-D with shape (n_muscles,)");
+  check_size(name, a.shape(0), n);
+  return a.data();
+}
+
+}  // namespace
+
+void expose_controller(py::module_& m) {
+  py::class_<StepResult>(m, "StepResult", "Outputs of Controller.step, each a float64 array of shape (n_muscles,).")
+      .def(py::init<Eigen::Index>(), py::arg("n_muscles"))
+      .def_property_readonly("stimulation", [](py::object self) { return view(self.cast<StepResult&>().stimulation, self); },
+                             "u: total stimulation, dimensionless in [0, 1] (SPEC 4)")
+      .def_property_readonly("calcium", [](py::object self) { return view(self.cast<StepResult&>().calcium, self); },
+                             "gamma: free calcium concentration, dimensionless in [0, 1] (SPEC 2)")
+      .def_property_readonly("activation", [](py::object self) { return view(self.cast<StepResult&>().activation, self); },
+                             "a: Hatze activation, dimensionless (SPEC 2)")
+      .def_property_readonly("stress", [](py::object self) { return view(self.cast<StepResult&>().stress, self); },
+                             "sigma: MAT_156 stress [Pa], tension positive (SPEC 5)")
+      .def_property_readonly("force", [](py::object self) { return view(self.cast<StepResult&>().force, self); },
+                             "F = area * sigma [N] (SPEC 5)")
+      .def_property_readonly("n_muscles", [](const StepResult& r) { return r.force.size(); });
+
+  py::class_<Controller>(m, "Controller")
+      .def(py::init([](const py::handle& l_opt, const py::handle& area, std::vector<Mat156> material,
+                       const std::vector<HatzeParams>& hatze, const py::handle& kp, const py::handle& kd,
+                       const py::handle& delay, int delay_slots, const std::string& mode,
+                       const std::string& integrator, const py::handle& calcium_init, bool steady) {
+             const auto lo = py::array_t<double, py::array::forcecast>::ensure(l_opt);
+             if (!lo || lo.ndim() != 1) throw InputError("l_opt", -1, "l_opt must be a 1-D array (n_muscles,)");
+             const Eigen::Index n = lo.shape(0);
+             MuscleSet set = MuscleSet::make(per_muscle(l_opt, n, "l_opt"), per_muscle(area, n, "area"),
+                                             std::move(material), hatze, per_muscle(kp, n, "kp"),
+                                             per_muscle(kd, n, "kd"), per_muscle(delay, n, "delay"), delay_slots,
+                                             parse_mode(mode), parse_integrator(integrator));
+             return Controller(std::move(set), per_muscle(calcium_init, n, "calcium_init"), steady);
+           }),
+           py::arg("l_opt"), py::arg("area"), py::arg("material"), py::arg("hatze"), py::arg("kp"), py::arg("kd"),
+           py::arg("delay"), py::arg("delay_slots"), py::arg("mode"), py::arg("integrator"),
+           py::arg("calcium_init"), py::arg("steady"))
+      .def(
+          "set_target_length",
+          [](Controller& c, const py::handle& value) {
+            c.set_target_length(to_schedule(value, c.size(), "target_length"));
+          },
+          py::arg("value"),
+          "Target lengths lambda [m] (SPEC 4): a number, an ephc.Curve of time [s], or a sequence of n_muscles "
+          "of them. Finite and > 0.")
+      .def(
+          "set_open_loop",
+          [](Controller& c, const py::handle& value) { c.set_open_loop(to_schedule(value, c.size(), "open_loop")); },
+          py::arg("value"),
+          "Open-loop stimulation u_open, dimensionless (SPEC 4): a number, an ephc.Curve of time [s], or a "
+          "sequence of n_muscles of them.")
+      .def(
+          "set_feedback_on",
+          [](Controller& c, const py::handle& times) {
+            c.set_feedback_on(per_muscle(times, c.size(), "feedback_on"));
+          },
+          py::arg("times"), "Time [s] from which each muscle's feedback acts: a number or (n_muscles,); -inf: always.")
+      .def(
+          "step",
+          [](Controller& c, double t, const InputArray& length, const InputArray& velocity, py::object out) {
+            const Eigen::Index n = c.size();
+            const double* l = vector_input(length, n, "length");
+            const double* v = vector_input(velocity, n, "velocity");
+            if (out.is_none()) out = py::cast(StepResult(n));
+            StepResult& result = out.cast<StepResult&>();
+            check_size("out", result.force.size(), n);
+            {
+              py::gil_scoped_release release;
+              c.step(t, Eigen::Map<const Eigen::ArrayXd>(l, n), Eigen::Map<const Eigen::ArrayXd>(v, n),
+                     result.outputs());
+            }
+            return out;
+          },
+          py::arg("t"), py::arg("length"), py::arg("velocity"), py::arg("out") = py::none(),
+          R"doc(
+Advance all muscles to time t (SPEC 7); the first call initialises at t0.
+
+Parameters
+----------
+t : float
+    Time [s], strictly greater than the previous call's.
+length : array_like, shape (n_muscles,)
+    Muscle lengths [m], finite and > 0.
+velocity : array_like, shape (n_muscles,)
+    Lengthening velocities [m/s], finite.
+out : StepResult, optional
+    Reuse this result's arrays (no allocation); they are overwritten.
+
+Returns
+-------
+StepResult with stimulation, calcium, activation, stress [Pa], force [N].
+A rejected call raises ValueError and leaves the controller unchanged.
+)doc")
+      .def(
+          "_run",
+          [](Controller& c, const InputArray& times, const InputArray& lengths, const InputArray& velocities) {
+            if (times.ndim() != 1) throw InputError("times", -1, "times must be 1-D (n_steps,)");
+            const Eigen::Index steps = times.shape(0), n = c.size();
+            if (lengths.ndim() != 2 || velocities.ndim() != 2)
+              throw InputError("lengths", -1, "lengths and velocities must be 2-D (n_steps, n_muscles)");
+            const Eigen::Map<const Eigen::ArrayXd> t(times.data(), steps);
+            const Eigen::Map<const RowArrayXXd> l(lengths.data(), lengths.shape(0), lengths.shape(1));
+            const Eigen::Map<const RowArrayXXd> v(velocities.data(), velocities.shape(0), velocities.shape(1));
+            std::vector<py::array_t<double>> outs;
+            for (int k = 0; k < 5; ++k) outs.emplace_back(std::vector<py::ssize_t>{steps, n});
+            const StepOutputs o{outs[0].mutable_data(), outs[1].mutable_data(), outs[2].mutable_data(),
+                                outs[3].mutable_data(), outs[4].mutable_data()};
+            {
+              py::gil_scoped_release release;
+              c.run(t, l, v, o);
+            }
+            return py::make_tuple(outs[0], outs[1], outs[2], outs[3], outs[4]);
+          },
+          py::arg("times"), py::arg("lengths"), py::arg("velocities"))
+      .def_property_readonly("n_muscles", &Controller::size, "Number of muscles n.")
+      .def_property_readonly("initialized", &Controller::initialized, "True after the first step.")
+      .def_property_readonly("time", &Controller::time, "Time [s] of the last step.")
+      .def_property_readonly("step_count", &Controller::step_count, "Steps taken so far.")
+      .def_property_readonly("calcium", [](const Controller& c) { return Eigen::ArrayXd(c.calcium()); },
+                             "Current calcium gamma, (n_muscles,) copy.")
+      .def_property_readonly("stimulation", [](const Controller& c) { return Eigen::ArrayXd(c.stimulation()); },
+                             "Last stimulation u, (n_muscles,) copy.")
+      .def_property_readonly("l_opt", [](const Controller& c) { return Eigen::ArrayXd(c.muscles().l_opt); }, "[m]")
+      .def_property_readonly("area", [](const Controller& c) { return Eigen::ArrayXd(c.muscles().area); }, "[m^2]")
+      .def_property_readonly("kp", [](const Controller& c) { return Eigen::ArrayXd(c.muscles().kp); })
+      .def_property_readonly("kd", [](const Controller& c) { return Eigen::ArrayXd(c.muscles().kd); }, "[s]")
+      .def_property_readonly("delay", [](const Controller& c) { return Eigen::ArrayXd(c.muscles().delay); }, "[s]")
+      .def_property_readonly("feedback_on", [](const Controller& c) { return Eigen::ArrayXd(c.feedback_on()); }, "[s]")
+      .def_property_readonly("delay_slots", [](const Controller& c) { return c.muscles().delay_slots; })
+      .def_property_readonly("mode", [](const Controller& c) { return mode_name(c.muscles().mode); })
+      .def_property_readonly("integrator", [](const Controller& c) { return integrator_name(c.muscles().integrator); })
+      .def_property_readonly("materials", [](const Controller& c) { return c.muscles().material; },
+                             "The n_muscles Mat156 materials.")
+      .def_property_readonly("hatze", [](const Controller& c) {
+        std::vector<HatzeParams> h;
+        for (Eigen::Index i = 0; i < c.size(); ++i) h.push_back(c.muscles().hatze(i));
+        return h;
+      }, "The n_muscles HatzeParams.")
+      .def(
+          "target_length_at",
+          [](const Controller& c, double t) {
+            Eigen::ArrayXd out(c.size());
+            for (Eigen::Index i = 0; i < c.size(); ++i) out[i] = c.target_length().value(i, t);
+            return out;
+          },
+          py::arg("t"), "Target lengths [m] at time t [s], (n_muscles,).")
+      .def(
+          "open_loop_at",
+          [](const Controller& c, double t) {
+            Eigen::ArrayXd out(c.size());
+            for (Eigen::Index i = 0; i < c.size(); ++i) out[i] = c.open_loop().value(i, t);
+            return out;
+          },
+          py::arg("t"), "Open-loop stimulations at time t [s], (n_muscles,).")
+      .def_property_readonly("state_bytes_per_muscle", &Controller::state_bytes_per_muscle,
+                             "Bytes of run state per muscle (calcium, stimulation, delay lines).");
+}
+
+}  // namespace ephc::bindings

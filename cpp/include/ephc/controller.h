@@ -1,0 +1,92 @@
+// The EPHC step for all muscles at once (SPEC 7): calcium, delay, schedules,
+// hybrid stimulation, Hatze activation, *MAT_156 stress and force.
+#ifndef EPHC_CONTROLLER_H
+#define EPHC_CONTROLLER_H
+
+#include <Eigen/Core>
+#include <vector>
+
+#include "ephc/delay_line.h"
+#include "ephc/muscle_set.h"
+#include "ephc/schedule.h"
+
+namespace ephc {
+
+using RowArrayXXd = Eigen::Array<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+
+/// Where one step writes its outputs: five arrays of shape (n,).
+struct StepOutputs {
+  double* stimulation;  ///< u_k, dimensionless in [0, 1]
+  double* calcium;      ///< gamma_k, dimensionless in [0, 1]
+  double* activation;   ///< a_k, dimensionless in [a_min, 1)
+  double* stress;       ///< sigma_k [stress], tension positive
+  double* force;        ///< F_k = area * sigma_k [force]
+};
+
+/// An immutable MuscleSet plus the mutable state of one run (calcium,
+/// stimulation, delay lines) and the user's schedules. step() allocates nothing.
+class Controller {
+ public:
+  /// calcium_init: gamma(0) per muscle in [0, 1], shape (n,), used unless
+  /// steady is true (then gamma(0) = u(0), docs/decisions.md D2).
+  Controller(MuscleSet muscles, const Eigen::Ref<const Eigen::ArrayXd>& calcium_init,
+             bool steady = false);
+
+  /// Target lengths lambda(t) [length] (SPEC 4, 9); default l_opt.
+  void set_target_length(const std::vector<ScheduleEntry>& entries) { target_.assign(entries); }
+  void set_target_length(const Eigen::Ref<const Eigen::ArrayXd>& values) { target_.assign_constants(values); }
+  /// Open-loop stimulation u_open(t), dimensionless (SPEC 4); default 0.
+  void set_open_loop(const std::vector<ScheduleEntry>& entries) { open_loop_.assign(entries); }
+  void set_open_loop(const Eigen::Ref<const Eigen::ArrayXd>& values) { open_loop_.assign_constants(values); }
+  /// Times [time] from which the feedback acts, shape (n,); -inf: always (default).
+  void set_feedback_on(const Eigen::Ref<const Eigen::ArrayXd>& times);
+
+  /// One call of SPEC 7 at time t (strictly after the previous call; the
+  /// first call initialises). length [length] > 0 and velocity [length/time]
+  /// (lengthening positive): shape (n,). Inputs are checked before any state
+  /// changes; a rejected call throws InputError and changes nothing.
+  void step(double t, const Eigen::Ref<const Eigen::ArrayXd>& length,
+            const Eigen::Ref<const Eigen::ArrayXd>& velocity, const StepOutputs& out);
+
+  /// n_steps calls of step() in one: times shape (n_steps,), lengths and
+  /// velocities row-major (n_steps, n); the outputs are row-major
+  /// (n_steps, n) arrays. Everything is checked before the first step.
+  void run(const Eigen::Ref<const Eigen::ArrayXd>& times, const Eigen::Ref<const RowArrayXXd>& lengths,
+           const Eigen::Ref<const RowArrayXXd>& velocities, const StepOutputs& out);
+
+  const MuscleSet& muscles() const noexcept { return muscles_; }
+  Eigen::Index size() const noexcept { return muscles_.size(); }
+  bool initialized() const noexcept { return initialized_; }
+  double time() const noexcept { return time_; }          ///< time of the last step
+  long step_count() const noexcept { return step_count_; }  ///< steps taken so far
+  const Eigen::ArrayXd& calcium() const noexcept { return calcium_; }
+  const Eigen::ArrayXd& stimulation() const noexcept { return stimulation_; }
+  const Eigen::ArrayXd& feedback_on() const noexcept { return feedback_on_; }
+  const Schedule& target_length() const noexcept { return target_; }
+  const Schedule& open_loop() const noexcept { return open_loop_; }
+  /// Bytes of per-muscle run state (calcium, stimulation, two delay lines).
+  std::size_t state_bytes_per_muscle() const;
+
+ private:
+  void check_inputs(double t, double t_before, const double* length, const double* velocity,
+                    Eigen::Index step_index) const;
+  void advance(double t, const double* length, const double* velocity, const StepOutputs& out);
+
+  MuscleSet muscles_;
+  Eigen::ArrayXd inv_l_opt_;  // 1 / l_opt, so the kernel does not divide
+  Schedule target_;
+  Schedule open_loop_;
+  Eigen::ArrayXd feedback_on_;
+  // Run state.
+  Eigen::ArrayXd calcium_init_;
+  bool steady_;
+  Eigen::ArrayXd calcium_, stimulation_;
+  DelayLine length_delay_, velocity_delay_;
+  double time_ = 0.0;
+  bool initialized_ = false;
+  long step_count_ = 0;
+};
+
+}  // namespace ephc
+
+#endif

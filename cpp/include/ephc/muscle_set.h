@@ -1,0 +1,48 @@
+// The immutable per-muscle parameters, structure of arrays (SPEC 1-5).
+#ifndef EPHC_MUSCLE_SET_H
+#define EPHC_MUSCLE_SET_H
+
+#include <Eigen/Core>
+#include <vector>
+
+#include "ephc/activation.h"
+#include "ephc/hybrid_control.h"
+#include "ephc/mat156.h"
+
+namespace ephc {
+
+/// Parameters of n muscles. Every array has shape (n,). Units are any
+/// consistent system (the Python API uses SI).
+struct MuscleSet {
+  Eigen::ArrayXd l_opt;  ///< optimal length [length], > 0 (LS-DYNA l0 / SNO)
+  Eigen::ArrayXd area;   ///< cross-section (PCSA) [length^2], > 0
+  Eigen::ArrayXd kp;     ///< proportional gain, dimensionless, >= 0
+  Eigen::ArrayXd kd;     ///< derivative gain [time], >= 0
+  Eigen::ArrayXd delay;  ///< neural delay [time], >= 0
+  // Hatze parameters per muscle (SPEC 2).
+  Eigen::ArrayXd hatze_m, hatze_rho_c, hatze_l_rho, hatze_nu, hatze_a_min;
+  std::vector<Mat156> material;  ///< one per muscle (curves are shared)
+  int delay_slots = 32;          ///< K, grid intervals per delay (SPEC 3)
+  ControlMode mode = ControlMode::paper;
+  CalciumIntegrator integrator = CalciumIntegrator::exact;
+
+  /// n muscles with the given per-muscle values (hatze and material: size n).
+  static MuscleSet make(const Eigen::Ref<const Eigen::ArrayXd>& l_opt,
+                        const Eigen::Ref<const Eigen::ArrayXd>& area,
+                        std::vector<Mat156> material, const std::vector<HatzeParams>& hatze,
+                        const Eigen::Ref<const Eigen::ArrayXd>& kp,
+                        const Eigen::Ref<const Eigen::ArrayXd>& kd,
+                        const Eigen::Ref<const Eigen::ArrayXd>& delay, int delay_slots,
+                        ControlMode mode, CalciumIntegrator integrator);
+
+  Eigen::Index size() const noexcept { return l_opt.size(); }
+  HatzeParams hatze(Eigen::Index i) const {
+    return {hatze_m[i], hatze_rho_c[i], hatze_l_rho[i], hatze_nu[i], hatze_a_min[i]};
+  }
+  /// Throws InputError for the first bad value (parameter, muscle, range).
+  void validate() const;
+};
+
+}  // namespace ephc
+
+#endif

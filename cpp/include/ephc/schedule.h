@@ -1,0 +1,61 @@
+// Per-muscle schedules of time: target lengths and open-loop stimulations
+// (SPEC 4: "a constant or a piecewise-linear curve of time").
+#ifndef EPHC_SCHEDULE_H
+#define EPHC_SCHEDULE_H
+
+#include <Eigen/Core>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "ephc/curve.h"
+
+namespace ephc {
+
+/// One muscle's schedule: the curve if set, otherwise the constant.
+struct ScheduleEntry {
+  double constant = 0.0;
+  std::shared_ptr<const Curve> curve;  ///< abscissa: time, ordinate: the value
+};
+
+/// n per-muscle schedules. Muscles may share one curve object.
+class Schedule {
+ public:
+  /// parameter: name used in error messages; ok/allowed: the value check for
+  /// constants and curve ordinates (for example finite and > 0 for lengths).
+  Schedule(std::string parameter, Eigen::Index n, double initial, bool (*ok)(double),
+           std::string allowed);
+
+  /// Replaces all n entries at once; validates everything first, so a
+  /// rejected call changes nothing.
+  void assign(const std::vector<ScheduleEntry>& entries);
+  /// The same with constants only, values shape (n,).
+  void assign_constants(const Eigen::Ref<const Eigen::ArrayXd>& values);
+
+  /// Value at time t for muscle i.
+  double value(Eigen::Index i, double t) const {
+    const Curve* c = curve_[static_cast<std::size_t>(i)].get();
+    return c ? c->value(t) : constant_[i];
+  }
+  /// d value / dt at t (0 for a constant; docs/decisions.md D3).
+  double slope(Eigen::Index i, double t) const {
+    const Curve* c = curve_[static_cast<std::size_t>(i)].get();
+    return c ? c->slope(t) : 0.0;
+  }
+
+  Eigen::Index size() const noexcept { return constant_.size(); }
+  const ScheduleEntry entry(Eigen::Index i) const {
+    return {constant_[i], curve_[static_cast<std::size_t>(i)]};
+  }
+
+ private:
+  std::string parameter_;
+  bool (*ok_)(double);
+  std::string allowed_;
+  Eigen::ArrayXd constant_;
+  std::vector<std::shared_ptr<const Curve>> curve_;
+};
+
+}  // namespace ephc
+
+#endif

@@ -1,0 +1,133 @@
+#include "ephc/controller.h"
+
+#include <cmath>
+#include <limits>
+#include <string>
+
+#include "ephc/error.h"
+
+namespace ephc {
+
+Controller::Controller(MuscleSet muscles, const Eigen::Ref<const Eigen::ArrayXd>& calcium_init,
+                       bool steady)
+    : muscles_((muscles.validate(), std::move(muscles))),
+      inv_l_opt_(muscles_.l_opt.inverse()),
+      target_("target_length", muscles_.size(), 1.0, is_finite_positive, kFinitePositive),
+      open_loop_("open_loop", muscles_.size(), 0.0, is_finite, kFinite),
+      feedback_on_(Eigen::ArrayXd::Constant(muscles_.size(), -std::numeric_limits<double>::infinity())),
+      calcium_init_(calcium_init),
+      steady_(steady),
+      calcium_(Eigen::ArrayXd::Zero(muscles_.size())),
+      stimulation_(Eigen::ArrayXd::Zero(muscles_.size())),
+      length_delay_(muscles_.delay, muscles_.delay_slots),
+      velocity_delay_(muscles_.delay, muscles_.delay_slots) {
+  check_size("calcium_init", calcium_init_.size(), size());
+  if (!steady_)
+    check_each("calcium_init", calcium_init_, [](double g) { return g >= 0.0 && g <= 1.0; },
+               "in [0, 1]");
+  target_.assign_constants(muscles_.l_opt);
+}
+
+void Controller::set_feedback_on(const Eigen::Ref<const Eigen::ArrayXd>& times) {
+  check_size("feedback_on", times.size(), size());
+  check_each("feedback_on", times, [](double x) { return !std::isnan(x); },
+             "a time or +/-inf (not NaN)");
+  feedback_on_ = times;
+}
+
+void Controller::check_inputs(double t, double t_before, const double* length,
+                              const double* velocity, Eigen::Index step_index) const {
+  const std::string at = step_index >= 0 ? " at step " + std::to_string(step_index) : "";
+  if (!std::isfinite(t)) throw_out_of_range("t" + at, -1, t, kFinite);
+  if (initialized_ || step_index > 0)
+    if (!(t > t_before))
+      throw_out_of_range("t" + at, -1, t,
+                         "> the previous time " + std::to_string(t_before) + " (time must increase strictly)");
+  for (Eigen::Index i = 0; i < size(); ++i) {
+    if (!is_finite_positive(length[i])) throw_out_of_range("length" + at, i, length[i], kFinitePositive);
+    if (!std::isfinite(velocity[i])) throw_out_of_range("velocity" + at, i, velocity[i], kFinite);
+  }
+}
+
+void Controller::step(double t, const Eigen::Ref<const Eigen::ArrayXd>& length,
+                      const Eigen::Ref<const Eigen::ArrayXd>& velocity, const StepOutputs& out) {
+  check_size("length", length.size(), size());
+  check_size("velocity", velocity.size(), size());
+  check_inputs(t, time_, length.data(), velocity.data(), -1);
+  advance(t, length.data(), velocity.data(), out);
+}
+
+void Controller::run(const Eigen::Ref<const Eigen::ArrayXd>& times,
+                     const Eigen::Ref<const RowArrayXXd>& lengths,
+                     const Eigen::Ref<const RowArrayXXd>& velocities, const StepOutputs& out) {
+  const Eigen::Index steps = times.size();
+  if (lengths.rows() != steps || velocities.rows() != steps || lengths.cols() != size() ||
+      velocities.cols() != size())
+    throw InputError("length", -1,
+                     "lengths and velocities must have shape (n_steps, n_muscles) = (" +
+                         std::to_string(steps) + ", " + std::to_string(size()) + "), got (" +
+                         std::to_string(lengths.rows()) + ", " + std::to_string(lengths.cols()) +
+                         ") and (" + std::to_string(velocities.rows()) + ", " +
+                         std::to_string(velocities.cols()) + ")");
+  for (Eigen::Index k = 0; k < steps; ++k)
+    check_inputs(times[k], k == 0 ? time_ : times[k - 1], lengths.row(k).data(),
+                 velocities.row(k).data(), k);
+  const auto n = static_cast<std::ptrdiff_t>(size());
+  for (Eigen::Index k = 0; k < steps; ++k) {
+    const std::ptrdiff_t row = k * n;
+    advance(times[k], lengths.row(k).data(), velocities.row(k).data(),
+            {out.stimulation + row, out.calcium + row, out.activation + row, out.stress + row,
+             out.force + row});
+  }
+}
+
+void Controller::advance(double t, const double* length, const double* velocity,
+                         const StepOutputs& out) {
+  const Eigen::Index n = size();
+  const bool first = !initialized_;
+  const double dt = t - time_;
+  if (first) {
+    const Eigen::Map<const Eigen::ArrayXd> l(length, n), v(velocity, n);
+    length_delay_.initialize(t, l);
+    velocity_delay_.initialize(t, v);
+  } else {
+    for (Eigen::Index i = 0; i < n; ++i) {
+      length_delay_.record_channel(i, t, length[i]);
+      velocity_delay_.record_channel(i, t, velocity[i]);
+    }
+    length_delay_.commit(t);
+    velocity_delay_.commit(t);
+  }
+  const MuscleSet& ms = muscles_;
+  for (Eigen::Index i = 0; i < n; ++i) {
+    // 1. calcium over [t_{k-1}, t_k] with u_{k-1} held.
+    if (!first) calcium_[i] = calcium_step(calcium_[i], stimulation_[i], ms.hatze_m[i], dt, ms.integrator);
+    // 2-4. delayed feedback, schedules, hybrid stimulation.
+    const double u = hybrid_stimulation(
+        ms.mode, t >= feedback_on_[i], ms.kp[i], ms.kd[i], inv_l_opt_[i],
+        length_delay_.read_channel(i), velocity_delay_.read_channel(i), target_.value(i, t),
+        ms.mode == ControlMode::ehtm ? target_.slope(i, t) : 0.0, open_loop_.value(i, t));
+    if (first) calcium_[i] = steady_ ? u : calcium_init_[i];
+    stimulation_[i] = u;
+    // 5-6. activation from the current length, then the MAT_156 stress.
+    const double stretch = length[i] * inv_l_opt_[i];
+    const double a = hatze_activation(calcium_[i], stretch, ms.hatze_rho_c[i], ms.hatze_l_rho[i],
+                                      ms.hatze_nu[i], ms.hatze_a_min[i]);
+    const double sigma = mat156_stress(ms.material[static_cast<std::size_t>(i)], a, stretch,
+                                       velocity[i] * inv_l_opt_[i]);
+    out.stimulation[i] = u;
+    out.calcium[i] = calcium_[i];
+    out.activation[i] = a;
+    out.stress[i] = sigma;
+    out.force[i] = ms.area[i] * sigma;
+  }
+  time_ = t;
+  initialized_ = true;
+  ++step_count_;
+}
+
+std::size_t Controller::state_bytes_per_muscle() const {
+  return 2 * sizeof(double) + 2 * DelayLine::bytes_per_channel(muscles_.delay_slots);
+}
+
+}  // namespace ephc

@@ -1,0 +1,75 @@
+#include "ephc/force_curves.h"
+
+#include <cmath>
+#include <vector>
+
+#include "ephc/error.h"
+
+namespace ephc {
+
+namespace {
+
+void check_step(double step) {
+  check_value("step", step, [](double s) { return std::isfinite(s) && s > 0.0 && s <= 0.1; },
+              "finite and in (0, 0.1]");
+}
+
+// Samples f at start + i * step, i = 0..round((stop - start) / step).
+template <class F>
+void sample(F f, double start, double stop, double step, std::vector<double>& x,
+            std::vector<double>& y) {
+  const long n = std::lround((stop - start) / step);
+  for (long i = 0; i <= n; ++i) {
+    const double xi = start + static_cast<double>(i) * step;
+    x.push_back(xi);
+    y.push_back(f(xi));
+  }
+}
+
+}  // namespace
+
+double haeufle_force_length(double stretch, const ForceLengthParams& p) {
+  const bool ascending = stretch < 1.0;
+  const double width = ascending ? p.d_w_asc : p.d_w_des;
+  const double nu = ascending ? p.nu_asc : p.nu_des;
+  return std::exp(-std::pow(std::abs((stretch - 1.0) / width), nu));
+}
+
+double haeufle_force_velocity(double rate, const ForceVelocityParams& p) {
+  if (rate <= -1.0) return 0.0;
+  const double a = p.a_rel0;
+  if (rate <= 0.0) return a * (1.0 + rate) / (a - rate);
+  return p.f_ecc - (p.f_ecc - 1.0) / (1.0 + p.s_ecc * (1.0 + a) * rate / (a * (p.f_ecc - 1.0)));
+}
+
+double haeufle_passive(double stretch, const PassiveParams& p) {
+  if (stretch < p.l0) return 0.0;
+  return p.f_pee * std::pow((stretch - p.l0) / (1.0 + p.d_w_des - p.l0), p.nu_pee);
+}
+
+Curve force_length_curve(const ForceLengthParams& p, double step) {
+  check_step(step);
+  std::vector<double> x{-1.0}, y{haeufle_force_length(0.0, p)};
+  sample([&](double s) { return haeufle_force_length(s, p); }, 0.0, 2.5, step, x, y);
+  x.push_back(3.5);
+  y.push_back(y.back());
+  return Curve(std::move(x), std::move(y));
+}
+
+Curve force_velocity_curve(const ForceVelocityParams& p, double step) {
+  check_step(step);
+  std::vector<double> x{-2.0}, y{haeufle_force_velocity(-1.0, p)};
+  sample([&](double v) { return haeufle_force_velocity(v, p); }, -1.0, 2.0, step, x, y);
+  x.push_back(3.0);
+  y.push_back(y.back());
+  return Curve(std::move(x), std::move(y));
+}
+
+Curve passive_curve(const PassiveParams& p, double step) {
+  check_step(step);
+  std::vector<double> x{p.l0 > 0.0 ? 0.0 : p.l0 - 1.0}, y{0.0};
+  sample([&](double s) { return haeufle_passive(s, p); }, p.l0, 2.0, step, x, y);
+  return Curve(std::move(x), std::move(y));
+}
+
+}  // namespace ephc

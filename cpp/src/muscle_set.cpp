@@ -1,0 +1,64 @@
+#include "ephc/muscle_set.h"
+
+#include "ephc/error.h"
+
+namespace ephc {
+
+MuscleSet MuscleSet::make(const Eigen::Ref<const Eigen::ArrayXd>& l_opt,
+                          const Eigen::Ref<const Eigen::ArrayXd>& area,
+                          std::vector<Mat156> material, const std::vector<HatzeParams>& hatze,
+                          const Eigen::Ref<const Eigen::ArrayXd>& kp,
+                          const Eigen::Ref<const Eigen::ArrayXd>& kd,
+                          const Eigen::Ref<const Eigen::ArrayXd>& delay, int delay_slots,
+                          ControlMode mode, CalciumIntegrator integrator) {
+  const Eigen::Index n = l_opt.size();
+  check_size("area", area.size(), n);
+  check_size("kp", kp.size(), n);
+  check_size("kd", kd.size(), n);
+  check_size("delay", delay.size(), n);
+  check_size("hatze", static_cast<Eigen::Index>(hatze.size()), n);
+  check_size("material", static_cast<Eigen::Index>(material.size()), n);
+  MuscleSet set;
+  set.l_opt = l_opt;
+  set.area = area;
+  set.kp = kp;
+  set.kd = kd;
+  set.delay = delay;
+  set.material = std::move(material);
+  set.hatze_m.resize(n);
+  set.hatze_rho_c.resize(n);
+  set.hatze_l_rho.resize(n);
+  set.hatze_nu.resize(n);
+  set.hatze_a_min.resize(n);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const HatzeParams& h = hatze[static_cast<std::size_t>(i)];
+    set.hatze_m[i] = h.m;
+    set.hatze_rho_c[i] = h.rho_c;
+    set.hatze_l_rho[i] = h.l_rho;
+    set.hatze_nu[i] = h.nu;
+    set.hatze_a_min[i] = h.a_min;
+  }
+  set.delay_slots = delay_slots;
+  set.mode = mode;
+  set.integrator = integrator;
+  set.validate();
+  return set;
+}
+
+void MuscleSet::validate() const {
+  const Eigen::Index n = size();
+  if (n < 1) throw InputError("l_opt", -1, "l_opt is empty: a controller needs at least 1 muscle");
+  check_size("area", area.size(), n);
+  check_each("l_opt", l_opt, is_finite_positive, kFinitePositive);
+  check_each("area", area, is_finite_positive, kFinitePositive);
+  check_each("kp", kp, is_finite_nonnegative, kFiniteNonnegative);
+  check_each("kd", kd, is_finite_nonnegative, kFiniteNonnegative);
+  check_each("delay", delay, is_finite_nonnegative, kFiniteNonnegative);
+  if (delay_slots < 1) throw_out_of_range("delay_slots", -1, delay_slots, "an integer >= 1");
+  for (Eigen::Index i = 0; i < n; ++i) {
+    hatze(i).validate(i);
+    material[static_cast<std::size_t>(i)].validate(i);
+  }
+}
+
+}  // namespace ephc
