@@ -91,3 +91,8 @@ if(EPHC_BUILD_TESTS)
   target_compile_options(ephc_cpp_tests PRIVATE ${EPHC_WARNINGS})
   add_test(NAME ephc_cpp_tests COMMAND ephc_cpp_tests)
 endif()
+
+if(EPHC_BUILD_BENCH)
+  add_executable(ephc_bench_step bench/bench_step.cpp)
+  target_link_libraries(ephc_bench_step PRIVATE ephc_core)
+endif()

@@ -191,7 +191,7 @@ class TestHaeufleForms:
 
 
 TABLES = {
-    # name: (table function, analytic form, start, stop, extra point before, extra point after)
+    # name: (table function, analytic form, first grid abscissa, last grid abscissa)
     "force_length": (ref.default_force_length_table, ref.haeufle_force_length, 0.0, 2.5),
     "force_velocity": (ref.default_force_velocity_table, ref.haeufle_force_velocity, -1.0, 2.0),
     "passive": (ref.default_passive_table, ref.haeufle_passive, 0.9, 2.0),
@@ -509,7 +509,7 @@ class TestController:
         ctrl.set_target_length(0.1)
         ctrl.set_open_loop(0.2)
         close(ctrl.step(0.0, [0.1], [0.5]).stimulation, [0.2])        # l_d == target: strict, off
-        close(ctrl.step(0.001, [0.1001], [0.5]).stimulation, [1.0])   # on: 0.2 + 0.003 + 0.5 -> 1
+        close(ctrl.step(0.001, [0.1001], [0.5]).stimulation, [0.2 + 0.003 + 0.5])   # on
 
     def test_feedback_gate(self):
         ctrl = make_controller("paper", delay=0.0)
@@ -528,7 +528,7 @@ class TestController:
         ctrl.set_target_length(0.095)
         ctrl.set_open_loop(0.1)
         u = 3.0 * 0.005 / 0.1 + 0.1
-        for k, t in enumerate([0.0, 0.02, 0.05]):
+        for t in (0.0, 0.02, 0.05):
             res = ctrl.step(t, [0.1], [0.0])
             close(res.stimulation, [u])
             close(res.calcium, [u])                          # gamma_0 = u_0, then stays at u

@@ -19,8 +19,8 @@ Controller::Controller(MuscleSet muscles, const Eigen::Ref<const Eigen::ArrayXd>
       steady_(steady),
       calcium_(Eigen::ArrayXd::Zero(muscles_.size())),
       stimulation_(Eigen::ArrayXd::Zero(muscles_.size())),
-      length_delay_(muscles_.delay, muscles_.delay_slots),
-      velocity_delay_(muscles_.delay, muscles_.delay_slots) {
+      delay_(muscles_.delay, muscles_.delay_slots),
+      delayed_(Eigen::ArrayXd::Zero(2 * muscles_.size())) {
   check_size("calcium_init", calcium_init_.size(), size());
   if (!steady_)
     check_each("calcium_init", calcium_init_, [](double g) { return g >= 0.0 && g <= 1.0; },
@@ -86,27 +86,36 @@ void Controller::advance(double t, const double* length, const double* velocity,
   const Eigen::Index n = size();
   const bool first = !initialized_;
   const double dt = t - time_;
+  // 2. record (t, l, v) and read l(t - delta), v(t - delta) into delayed_ (a
+  // separate pass: fusing it into the loop below measured slower).
   if (first) {
-    const Eigen::Map<const Eigen::ArrayXd> l(length, n), v(velocity, n);
-    length_delay_.initialize(t, l);
-    velocity_delay_.initialize(t, v);
-  } else {
     for (Eigen::Index i = 0; i < n; ++i) {
-      length_delay_.record_channel(i, t, length[i]);
-      velocity_delay_.record_channel(i, t, velocity[i]);
+      delayed_[2 * i] = length[i];
+      delayed_[2 * i + 1] = velocity[i];
     }
-    length_delay_.commit(t);
-    velocity_delay_.commit(t);
+    delay_.initialize(t, delayed_);
+  } else {
+    const double elapsed = t - delay_.start_time(), elapsed_last = time_ - delay_.start_time();
+    for (Eigen::Index i = 0; i < n; ++i) {
+      const double sample[2] = {length[i], velocity[i]};
+      delay_.push_channel(i, elapsed, elapsed_last, sample, delayed_.data() + 2 * i);
+    }
   }
   const MuscleSet& ms = muscles_;
+  double decay_m = std::numeric_limits<double>::quiet_NaN(), decay = 0.0;  // exp(-m dt) for m = decay_m
   for (Eigen::Index i = 0; i < n; ++i) {
     // 1. calcium over [t_{k-1}, t_k] with u_{k-1} held.
-    if (!first) calcium_[i] = calcium_step(calcium_[i], stimulation_[i], ms.hatze_m[i], dt, ms.integrator);
-    // 2-4. delayed feedback, schedules, hybrid stimulation.
+    if (!first) {
+      if (ms.hatze_m[i] != decay_m) {
+        decay_m = ms.hatze_m[i];
+        decay = std::exp(-decay_m * dt);
+      }
+      calcium_[i] = calcium_step_with_decay(calcium_[i], stimulation_[i], decay_m, dt, decay, ms.integrator);
+    }
+    // 3-4. schedules and the hybrid stimulation.
     const double u = hybrid_stimulation(
-        ms.mode, t >= feedback_on_[i], ms.kp[i], ms.kd[i], inv_l_opt_[i],
-        length_delay_.read_channel(i), velocity_delay_.read_channel(i), target_.value(i, t),
-        ms.mode == ControlMode::ehtm ? target_.slope(i, t) : 0.0, open_loop_.value(i, t));
+        ms.mode, t >= feedback_on_[i], ms.kp[i], ms.kd[i], inv_l_opt_[i], delayed_[2 * i], delayed_[2 * i + 1],
+        target_.value(i, t), ms.mode == ControlMode::ehtm ? target_.slope(i, t) : 0.0, open_loop_.value(i, t));
     if (first) calcium_[i] = steady_ ? u : calcium_init_[i];
     stimulation_[i] = u;
     // 5-6. activation from the current length, then the MAT_156 stress.
@@ -121,13 +130,14 @@ void Controller::advance(double t, const double* length, const double* velocity,
     out.stress[i] = sigma;
     out.force[i] = ms.area[i] * sigma;
   }
+  delay_.commit(t);
   time_ = t;
   initialized_ = true;
   ++step_count_;
 }
 
 std::size_t Controller::state_bytes_per_muscle() const {
-  return 2 * sizeof(double) + 2 * DelayLine::bytes_per_channel(muscles_.delay_slots);
+  return 4 * sizeof(double) + DelayLine<2>::bytes_per_channel(muscles_.delay_slots);
 }
 
 }  // namespace ephc

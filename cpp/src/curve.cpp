@@ -37,6 +37,7 @@ Curve::Curve(std::vector<double> abscissa, std::vector<double> ordinate, double 
   slope_.resize(x_.size() - 1);
   for (std::size_t i = 0; i + 1 < x_.size(); ++i)
     slope_[i] = (y_[i + 1] - y_[i]) / (x_[i + 1] - x_[i]);
+  flat_ = std::all_of(y_.begin(), y_.end(), [&](double v) { return v == y_.front(); });
   build_index();
 }
 
@@ -55,6 +56,10 @@ void Curve::build_index() {
       std::max(static_cast<double>(segments), std::min(wanted, cap)));
   bucket_scale_ = static_cast<double>(buckets) / range;
   bucket_.resize(buckets);
+  x_front_ = x_.front();
+  x_back_ = x_.back();
+  last_segment_ = segments - 1;
+  last_bucket_ = buckets - 1;
   std::size_t i = 0;
   for (std::size_t b = 0; b < buckets; ++b) {
     const double edge = x_.front() + static_cast<double>(b) / bucket_scale_;

@@ -1,36 +1,50 @@
 #include "ephc/delay_line.h"
 
+#include <string>
+
 #include "ephc/error.h"
 
 namespace ephc {
 
-DelayLine::DelayLine(const Eigen::Ref<const Eigen::ArrayXd>& delay, int slots) : delay_(delay) {
+template <int Signals>
+DelayLine<Signals>::DelayLine(const Eigen::Ref<const Eigen::ArrayXd>& delay, int slots)
+    : delay_(delay), ring_(static_cast<std::int64_t>(slots) + 1) {
   check_each("delay", delay_, is_finite_nonnegative, kFiniteNonnegative);
   if (slots < 1) throw_out_of_range("delay_slots", -1, slots, "an integer >= 1");
   grid_rate_ = (delay_ > 0.0).select(static_cast<double>(slots) / delay_, 0.0);
-  values_.setZero(slots + 1, delay_.size());
-  last_value_.setZero(delay_.size());
+  values_.setZero(delay_.size() * Signals * ring_);
+  last_value_.setZero(delay_.size() * Signals);
+  newest_.setZero(delay_.size());
+  newest_slot_.setZero(delay_.size());
 }
 
-void DelayLine::initialize(double t0, const Eigen::Ref<const Eigen::ArrayXd>& x0) {
-  check_size("x0", x0.size(), channels());
-  values_.rowwise() = x0.transpose();
+template <int Signals>
+void DelayLine<Signals>::initialize(double t0, const Eigen::Ref<const Eigen::ArrayXd>& x0) {
+  check_size("x0", x0.size(), channels() * Signals);
+  check_value("t0", t0, is_finite, kFinite);
+  for (Eigen::Index k = 0; k < x0.size(); ++k) values_.segment(k * ring_, ring_).setConstant(x0[k]);
   last_value_ = x0;
+  newest_.setZero();
+  newest_slot_.setZero();
   t0_ = t_last_ = t0;
   initialized_ = true;
 }
 
-void DelayLine::record(double t, const Eigen::Ref<const Eigen::ArrayXd>& x) {
-  check_size("x", x.size(), channels());
-  if (!initialized_) throw InputError("t", -1, "record() before initialize()");
-  if (!(t > t_last_)) throw_out_of_range("t", -1, t, "> the last sample's time " + std::to_string(t_last_));
-  for (Eigen::Index i = 0; i < channels(); ++i) record_channel(i, t, x[i]);
+template <int Signals>
+void DelayLine<Signals>::push(double t, const Eigen::Ref<const Eigen::ArrayXd>& x, Eigen::Ref<Eigen::ArrayXd> delayed) {
+  check_size("x", x.size(), channels() * Signals);
+  check_size("delayed", delayed.size(), channels() * Signals);
+  if (!initialized_) throw InputError("t", -1, "push() before initialize()");
+  if (!(std::isfinite(t) && t > t_last_))
+    throw_out_of_range("t", -1, t, "finite and > the last sample's time " + std::to_string(t_last_));
+  for (Eigen::Index i = 0; i < x.size(); ++i) check_value("x", x[i], is_finite, kFinite);
+  const double elapsed = t - t0_, elapsed_last = t_last_ - t0_;
+  for (Eigen::Index i = 0; i < channels(); ++i)
+    push_channel(i, elapsed, elapsed_last, x.data() + i * Signals, delayed.data() + i * Signals);
   commit(t);
 }
 
-void DelayLine::read(Eigen::Ref<Eigen::ArrayXd> out) const {
-  check_size("out", out.size(), channels());
-  for (Eigen::Index i = 0; i < channels(); ++i) out[i] = read_channel(i);
-}
+template class DelayLine<1>;
+template class DelayLine<2>;
 
 }  // namespace ephc

@@ -28,8 +28,5 @@ void check_size(const std::string& parameter, Eigen::Index size, Eigen::Index ex
                          std::to_string(expected) + " (n_muscles)");
 }
 
-bool is_finite_positive(double x) { return std::isfinite(x) && x > 0.0; }
-bool is_finite_nonnegative(double x) { return std::isfinite(x) && x >= 0.0; }
-bool is_finite(double x) { return std::isfinite(x); }
 
 }  // namespace ephc

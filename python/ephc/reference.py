@@ -663,14 +663,14 @@ class Controller:
             raise ValueError("l_opt: needs at least one muscle")
         self.n_muscles = n
 
-        def per_muscle(name, value):
+        def per_muscle(value):
             return np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy()
 
-        self.l_opt = per_muscle("l_opt", l_opt)
-        self.area = per_muscle("area", area)
-        self.kp = per_muscle("kp", kp)
-        self.kd = per_muscle("kd", kd)
-        self.delay = per_muscle("delay", delay)
+        self.l_opt = per_muscle(l_opt)
+        self.area = per_muscle(area)
+        self.kp = per_muscle(kp)
+        self.kd = per_muscle(kd)
+        self.delay = per_muscle(delay)
         _check_positive("l_opt", self.l_opt)
         _check_positive("area", self.area)
         _check_nonnegative("kp", self.kp)
@@ -708,7 +708,7 @@ class Controller:
         if steady:
             self._calcium_init = None
         else:
-            self._calcium_init = per_muscle("calcium_init", calcium_init)
+            self._calcium_init = per_muscle(calcium_init)
             ci = self._calcium_init
             _fail_first("calcium_init", ci, np.isfinite(ci) & (ci >= 0) & (ci <= 1), "must be in [0, 1]", True)
 

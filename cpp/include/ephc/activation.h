@@ -25,20 +25,23 @@ struct HatzeParams {
 
 /// Guard of docs/decisions.md D7: rel_length clamped into [1e-6, l_rho - 1e-6].
 inline double hatze_clamped_length(double rel_length, double l_rho) {
-  return std::min(std::max(rel_length, 1e-6), l_rho - 1e-6);
+  const double low = rel_length > 1e-6 ? rel_length : 1e-6;  // min/max instructions, no branch
+  return low < l_rho - 1e-6 ? low : l_rho - 1e-6;
 }
 
 /// rho(l_rel) = rho_c (l_rho - 1) / (l_rho / l_rel - 1), l_rel = l / l_opt.
 inline double hatze_rho(double rel_length, double rho_c, double l_rho) {
   const double l = hatze_clamped_length(rel_length, l_rho);
-  return rho_c * (l_rho - 1.0) / (l_rho / l - 1.0);
+  return rho_c * (l_rho - 1.0) * l / (l_rho - l);  // the form above times l / l: one division
 }
 
 /// a = (a_min + (rho gamma)^nu) / (1 + (rho gamma)^nu) (paper Eq. 5).
 /// calcium: gamma in [0, 1]; rel_length: l / l_opt.
 inline double hatze_activation(double calcium, double rel_length, double rho_c, double l_rho,
                                double nu, double a_min) {
-  const double p = std::pow(hatze_rho(rel_length, rho_c, l_rho) * calcium, nu);
+  const double x = hatze_rho(rel_length, rho_c, l_rho) * calcium;
+  // Integer exponents of the published sets as products (pow costs ~20 ns).
+  const double p = nu == 2.0 ? x * x : nu == 3.0 ? x * x * x : std::pow(x, nu);
   return (a_min + p) / (1.0 + p);
 }
 inline double hatze_activation(double calcium, double rel_length, const HatzeParams& h) {
@@ -65,7 +68,17 @@ inline double calcium_step(double calcium, double stimulation, double m, double 
   const double next = integrator == CalciumIntegrator::exact
                           ? stimulation + (calcium - stimulation) * std::exp(-m * dt)
                           : calcium + dt * m * (stimulation - calcium);
-  return std::min(std::max(next, 0.0), 1.0);
+  return next > 0.0 ? (next < 1.0 ? next : 1.0) : 0.0;
+}
+
+/// calcium_step with the exact integrator's factor decay = exp(-m dt) given,
+/// so a kernel computes it once per distinct (m, dt).
+inline double calcium_step_with_decay(double calcium, double stimulation, double m, double dt,
+                                      double decay, CalciumIntegrator integrator) {
+  const double next = integrator == CalciumIntegrator::exact
+                          ? stimulation + (calcium - stimulation) * decay
+                          : calcium + dt * m * (stimulation - calcium);
+  return next > 0.0 ? (next < 1.0 ? next : 1.0) : 0.0;
 }
 
 }  // namespace ephc

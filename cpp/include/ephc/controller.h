@@ -81,7 +81,8 @@ class Controller {
   Eigen::ArrayXd calcium_init_;
   bool steady_;
   Eigen::ArrayXd calcium_, stimulation_;
-  DelayLine length_delay_, velocity_delay_;
+  DelayLine<2> delay_;          // length and velocity, signals 0 and 1
+  Eigen::ArrayXd delayed_;   // l(t - delta), v(t - delta) interleaved, (2 n,)
   double time_ = 0.0;
   bool initialized_ = false;
   long step_count_ = 0;

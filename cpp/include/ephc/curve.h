@@ -26,11 +26,12 @@ class Curve {
 
   /// y(q); q outside [x_front, x_back] is extrapolated linearly.
   double value(double q) const {
+    if (flat_) return y_[0];
     const std::size_t i = segment(q);
     return y_[i] + (q - x_[i]) * slope_[i];
   }
   /// dy/dx of the segment containing q (right-hand slope at a breakpoint).
-  double slope(double q) const { return slope_[segment(q)]; }
+  double slope(double q) const { return flat_ ? 0.0 : slope_[segment(q)]; }
 
   /// LS-DYNA's LCINT option: the curve resampled at lcint + 1 equally spaced
   /// abscissae between the first and last point (an approximation; lcint >= 1).
@@ -40,19 +41,23 @@ class Curve {
   const std::vector<double>& y() const noexcept { return y_; }
   std::size_t size() const noexcept { return x_.size(); }
   double min_ordinate() const noexcept;
+  bool is_flat() const noexcept { return flat_; }
 
   /// Index i of the segment [x_i, x_{i+1}] used for q: 0 below the range (and
   /// for NaN), size() - 2 above it.
   std::size_t segment(double q) const {
-    if (!(q > x_.front())) return 0;
-    if (q >= x_.back()) return x_.size() - 2;
-    std::size_t bucket = static_cast<std::size_t>((q - x_.front()) * bucket_scale_);
-    if (bucket >= bucket_.size()) bucket = bucket_.size() - 1;
+    if (!(q > x_front_)) return 0;
+    if (q >= x_back_) return last_segment_;
+    std::size_t bucket = static_cast<std::size_t>((q - x_front_) * bucket_scale_);
+    if (bucket > last_bucket_) bucket = last_bucket_;
+    const double* x = x_.data();
     std::size_t i = bucket_[bucket];
-    // The bucket holds the segment of its left edge; rounding of the bucket
-    // computation can put q on either side, so finish with short scans.
-    while (x_[i + 1] <= q) ++i;
-    while (x_[i] > q) --i;
+    // The bucket holds the segment of its left edge and (D6) at most one
+    // breakpoint: one branch-free step forward; the scans after it only run
+    // for capped indices on very uneven curves and for rounding at an edge.
+    i += static_cast<std::size_t>(x[i + 1] <= q);
+    while (x[i + 1] <= q) ++i;
+    while (x[i] > q) --i;
     return i;
   }
 
@@ -61,7 +66,11 @@ class Curve {
 
   std::vector<double> x_, y_, slope_;
   std::vector<std::uint32_t> bucket_;
+  // Scalars the look-up needs, cached so it does not chase vector bounds.
+  double x_front_ = 0.0, x_back_ = 0.0;
+  std::size_t last_segment_ = 0, last_bucket_ = 0;
   double bucket_scale_ = 0.0;  // buckets per unit abscissa
+  bool flat_ = false;          // all ordinates equal (constants): no look-up
 };
 
 }  // namespace ephc

@@ -3,84 +3,108 @@
 #define EPHC_DELAY_LINE_H
 
 #include <Eigen/Core>
-#include <cmath>
 #include <cstdint>
 
 namespace ephc {
 
-/// Delays n channels (one per muscle) by a per-channel delay. Each channel
-/// keeps K + 1 values on a uniform grid of spacing delay / K anchored at the
-/// first sample's time t0, so memory does not depend on the caller's step.
-/// Grid indices are integers (grid times are t0 + j delay / K, never
+/// Delays Signals signals (S) on each of n channels (one channel per muscle;
+/// the controller delays length and velocity, S = 2) by a per-channel delay.
+/// Each signal keeps K + 1 values on a uniform grid of spacing delay / K
+/// anchored at the first sample's time t0, so memory does not depend on the
+/// caller's step. Grid indices are integers (grid time t0 + j delay / K, never
 /// accumulated), so long runs do not drift.
+template <int Signals>
 class DelayLine {
  public:
   /// delay: per channel, finite and >= 0 [time] (0: no delay), shape (n,);
   /// slots: K >= 1 grid intervals per delay.
   DelayLine(const Eigen::Ref<const Eigen::ArrayXd>& delay, int slots);
 
-  /// First sample (t0, x0): every grid value becomes x0. x0 shape (n,).
+  /// First sample at t0: every grid value of channel i, signal s becomes
+  /// x0[i * S + s]; x0 shape (n * S,).
   void initialize(double t0, const Eigen::Ref<const Eigen::ArrayXd>& x0);
-  /// Sample (t, x) with t > the last sample's time: every grid time in
-  /// (t_last, t] gets the value interpolated linearly between the two samples.
-  void record(double t, const Eigen::Ref<const Eigen::ArrayXd>& x);
-  /// x(t_last - delay) per channel, interpolated between the two bracketing
-  /// grid values; x(t0) while t_last - delay <= t0. out shape (n,).
-  void read(Eigen::Ref<Eigen::ArrayXd> out) const;
 
-  /// Per-channel forms used by the fused controller kernel.
-  void record_channel(Eigen::Index i, double t, double x) {
+  /// Records the sample (t, x) of every channel and returns x(t - delay) in
+  /// delayed (both shape (n * S,), index i * S + s): every grid time in
+  /// (t_last, t] gets the value interpolated linearly between the last and
+  /// this sample; the delayed value interpolates between the two grid values
+  /// that bracket t - delay, or is x(t0) while t - delay <= t0. t > t_last.
+  void push(double t, const Eigen::Ref<const Eigen::ArrayXd>& x, Eigen::Ref<Eigen::ArrayXd> delayed);
+
+  /// push() for one channel, for the fused controller kernel: elapsed =
+  /// t - t0 and elapsed_last = t_last - t0; x and delayed hold S values.
+  /// Call commit(t) once after all channels.
+  void push_channel(Eigen::Index i, double elapsed, double elapsed_last, const double* x, double* delayed) {
+    double* last = last_value_.data() + i * Signals;
     if (grid_rate_[i] == 0.0) {
-      last_value_[i] = x;
+      for (int s = 0; s < Signals; ++s) delayed[s] = last[s] = x[s];
       return;
     }
-    const double p_last = (t_last_ - t0_) * grid_rate_[i];
-    const double p_now = (t - t0_) * grid_rate_[i];
-    const std::int64_t slots = ring_size() - 1;
-    std::int64_t first = static_cast<std::int64_t>(std::floor(p_last)) + 1;
-    const std::int64_t last = static_cast<std::int64_t>(std::floor(p_now));
-    if (last - first > slots) first = last - slots;  // older points would be overwritten
-    const double x_last = last_value_[i];
-    for (std::int64_t j = first; j <= last; ++j) {
-      const double w = (static_cast<double>(j) - p_last) / (p_now - p_last);
-      values_(slot(j), i) = x_last + w * (x - x_last);
+    double* ring = values_.data() + i * ring_ * Signals;  // signal s at ring[s * ring_ + slot]
+    // Grid positions are >= 0, so truncation is floor. The newest grid index
+    // and its slot are cached: no integer division per step.
+    const double p_now = elapsed * grid_rate_[i];
+    const std::int64_t newest = static_cast<std::int64_t>(p_now);
+    if (newest > newest_[i]) {
+      const double p_last = elapsed_last * grid_rate_[i];
+      std::int64_t first = newest_[i] + 1, slot = newest_slot_[i] + 1;
+      if (newest - first >= ring_) {  // a step longer than the delay: keep the newest K + 1
+        slot = (slot + newest - ring_ + 1 - first) % ring_;
+        first = newest - ring_ + 1;
+      }
+      for (std::int64_t j = first; j <= newest; ++j, ++slot) {
+        if (slot == ring_) slot = 0;
+        const double w = (static_cast<double>(j) - p_last) / (p_now - p_last);
+        for (int s = 0; s < Signals; ++s) ring[s * ring_ + slot] = last[s] + w * (x[s] - last[s]);
+      }
+      newest_[i] = newest;
+      newest_slot_[i] = slot - 1;
     }
-    last_value_[i] = x;
+    for (int s = 0; s < Signals; ++s) last[s] = x[s];
+    if (p_now <= static_cast<double>(ring_ - 1)) {  // t - delay <= t0: x(t0) is still in slot 0
+      for (int s = 0; s < Signals; ++s) delayed[s] = ring[s * ring_];
+      return;
+    }
+    // Grid newest - K shares its slot with newest + 1 (the ring holds K + 1).
+    const double frac = p_now - static_cast<double>(newest);
+    std::int64_t lo = newest_slot_[i] + 1, hi = newest_slot_[i] + 2;
+    if (lo >= ring_) lo -= ring_;
+    if (hi >= ring_) hi -= ring_;
+    for (int s = 0; s < Signals; ++s) {
+      const double a = ring[s * ring_ + lo], b = ring[s * ring_ + hi];
+      delayed[s] = a + frac * (b - a);
+    }
   }
-  double read_channel(Eigen::Index i) const {
-    if (grid_rate_[i] == 0.0) return last_value_[i];
-    const double p = (t_last_ - t0_) * grid_rate_[i];
-    const double k = static_cast<double>(ring_size() - 1);
-    if (p - k <= 0.0) return values_(0, i);
-    const double whole = std::floor(p);
-    const double frac = p - whole;
-    const std::int64_t j = static_cast<std::int64_t>(whole) - (ring_size() - 1);
-    const double lo = values_(slot(j), i), hi = values_(slot(j + 1), i);
-    return lo + frac * (hi - lo);
-  }
-  /// Advances the common clock after all channels were recorded at t.
+  /// Advances the common clock after all channels were pushed at t.
   void commit(double t) { t_last_ = t; }
 
   bool initialized() const noexcept { return initialized_; }
   Eigen::Index channels() const noexcept { return delay_.size(); }
-  int slots() const noexcept { return static_cast<int>(values_.rows()) - 1; }
+  int slots() const noexcept { return static_cast<int>(ring_ - 1); }
   double start_time() const noexcept { return t0_; }
   double last_time() const noexcept { return t_last_; }
   const Eigen::ArrayXd& delay() const noexcept { return delay_; }
-  /// Bytes of state per channel: K + 1 grid values and the last sample.
-  static std::size_t bytes_per_channel(int slots) { return sizeof(double) * (slots + 2); }
+  /// Bytes of state per channel: per signal K + 1 grid values and the last
+  /// sample, plus the newest grid index and its slot.
+  static std::size_t bytes_per_channel(int slots) {
+    return sizeof(double) * Signals * (static_cast<std::size_t>(slots) + 2) +
+           2 * sizeof(std::int64_t);
+  }
 
  private:
-  std::int64_t ring_size() const noexcept { return values_.rows(); }
-  Eigen::Index slot(std::int64_t j) const noexcept { return static_cast<Eigen::Index>(j % ring_size()); }
-
   Eigen::ArrayXd delay_;       // per channel [time]
   Eigen::ArrayXd grid_rate_;   // K / delay [1/time], 0 for no delay
-  Eigen::ArrayXXd values_;     // (K + 1, n): column i is channel i's ring
-  Eigen::ArrayXd last_value_;  // the last sample per channel
+  std::int64_t ring_;          // K + 1
+  Eigen::ArrayXd values_;      // n * S rings of K + 1 values, channel-major
+  Eigen::ArrayXd last_value_;  // the last sample, (n * S,)
+  Eigen::Array<std::int64_t, Eigen::Dynamic, 1> newest_;       // floor(P(t_last)) per channel
+  Eigen::Array<std::int64_t, Eigen::Dynamic, 1> newest_slot_;  // its ring slot
   double t0_ = 0.0, t_last_ = 0.0;
   bool initialized_ = false;
 };
+
+extern template class DelayLine<1>;
+extern template class DelayLine<2>;
 
 }  // namespace ephc
 

@@ -5,6 +5,7 @@
 #define EPHC_ERROR_H
 
 #include <Eigen/Core>
+#include <cmath>
 #include <stdexcept>
 #include <string>
 
@@ -47,9 +48,9 @@ void check_value(const std::string& parameter, double value, Predicate ok, const
 }
 
 /// Common predicates, spelled once so messages stay consistent.
-bool is_finite_positive(double x);     // finite and > 0
-bool is_finite_nonnegative(double x);  // finite and >= 0
-bool is_finite(double x);
+inline bool is_finite_positive(double x) { return std::isfinite(x) && x > 0.0; }
+inline bool is_finite_nonnegative(double x) { return std::isfinite(x) && x >= 0.0; }
+inline bool is_finite(double x) { return std::isfinite(x); }
 extern const char* const kFinitePositive;     // "finite and > 0"
 extern const char* const kFiniteNonnegative;  // "finite and >= 0"
 extern const char* const kFinite;             // "finite"

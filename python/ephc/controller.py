@@ -1,0 +1,141 @@
+"""The EPHC controller for n muscles (SPEC 4 and 7)."""
+
+from dataclasses import dataclass
+import numbers
+
+import numpy as np
+
+from . import _core
+from ._core import HatzeParams, Mat156
+
+__all__ = ["BatchResult", "Controller"]
+
+_PER_MUSCLE = ("l_opt", "area", "kp", "kd", "delay", "calcium_init")
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """Outputs of :meth:`Controller.run`, each of shape (n_steps, n_muscles).
+
+    time [s] has shape (n_steps,); stimulation, calcium and activation are
+    dimensionless, stress in Pa, force in N.
+    """
+
+    time: np.ndarray
+    stimulation: np.ndarray
+    calcium: np.ndarray
+    activation: np.ndarray
+    stress: np.ndarray
+    force: np.ndarray
+
+
+def _muscle_count(values):
+    """n from the per-muscle arguments that are sequences; they must agree."""
+    n, source = None, None
+    for name, value in values.items():
+        if isinstance(value, (str, Mat156, HatzeParams)) or value is None:
+            continue
+        size = np.size(value) if not isinstance(value, (list, tuple)) else len(value)
+        if np.ndim(value) == 0 and not isinstance(value, (list, tuple)):
+            continue
+        if n is None:
+            n, source = size, name
+        elif size != n:
+            raise ValueError(f"{name} has size {size}, expected {n} (n_muscles, from {source})")
+    return 1 if n is None else n
+
+
+def _objects(value, n, kind, name):
+    """One object for every muscle, or a sequence of n of them."""
+    if isinstance(value, kind):
+        return [value] * n
+    items = list(value)
+    if len(items) != n:
+        raise ValueError(f"{name} has size {len(items)}, expected {n} (n_muscles)")
+    for i, item in enumerate(items):
+        if not isinstance(item, kind):
+            raise TypeError(f"{name}[{i}] must be an ephc.{kind.__name__}, got {type(item).__name__}")
+    return items
+
+
+class Controller(_core.Controller):
+    """Equilibrium-point hybrid controller for n muscles (SPEC 4, 7; paper Eq. 1-5).
+
+    Each call of :meth:`step` advances every muscle: calcium (Hatze Eq. 3-4),
+    the delayed length and velocity, the lambda-PD feedback on the target
+    lengths plus the open-loop stimulation, the Hatze activation (Eq. 5) and
+    the ``*MAT_156`` stress and force.
+
+    Parameters (per muscle: a scalar, or an array of shape (n_muscles,))
+    ----------
+    l_opt : float or array
+        Optimal lengths [m], > 0 (LS-DYNA's l0/SNO).
+    area : float or array
+        Cross-sections (PCSA) [m^2], > 0; force = area * stress.
+    material : Mat156 or sequence of n Mat156
+        The ``*MAT_156`` material(s).
+    hatze : HatzeParams or sequence of n, optional
+        Activation parameters; default the paper's set ``HatzeParams()``.
+    kp : float or array
+        Proportional gain, dimensionless, >= 0 (default 3).
+    kd : float or array
+        Derivative gain [s], >= 0 (default 0.1).
+    delay : float or array
+        Neural delay [s], >= 0 (default 0.025; 0 means none).
+    delay_slots : int
+        K, grid intervals of each delay line (memory: K + 1 values per signal).
+    mode : {"paper", "ehtm"}
+        Form of the PD term (SPEC 4).
+    integrator : {"exact", "euler"}
+        Calcium integrator (SPEC 2).
+    calcium_init : float, array or "steady"
+        gamma(0) in [0, 1], or "steady" for gamma(0) = u(0).
+
+    n_muscles is the common length of the array arguments (1 if all are scalars).
+    Target lengths default to l_opt, open-loop stimulations to 0 and feedback
+    is on from the start; see :meth:`set_target_length`, :meth:`set_open_loop`,
+    :meth:`set_feedback_on`.
+    """
+
+    def __init__(self, l_opt, area, material, hatze=None, kp=3.0, kd=0.1, delay=0.025,
+                 delay_slots=32, mode="paper", integrator="exact", calcium_init=0.0):
+        values = dict(l_opt=l_opt, area=area, kp=kp, kd=kd, delay=delay, calcium_init=calcium_init,
+                      material=material, hatze=hatze)
+        n = _muscle_count(values)
+        if isinstance(delay_slots, bool) or not isinstance(delay_slots, numbers.Integral):
+            raise ValueError(f"delay_slots = {delay_slots!r} is out of range: must be an integer >= 1")
+        steady = isinstance(calcium_init, str)
+        if steady and calcium_init != "steady":
+            raise ValueError(f"calcium_init = {calcium_init!r} is unknown: must be a number in [0, 1], "
+                             "an array of them, or 'steady'")
+        for name in _PER_MUSCLE:
+            if name == "calcium_init" and steady:
+                continue
+            if np.ndim(values[name]) > 1:
+                raise ValueError(f"{name} must be a scalar or 1-D (n_muscles,), got shape {np.shape(values[name])}")
+        super().__init__(
+            np.broadcast_to(np.asarray(l_opt, dtype=float), (n,)),
+            area, _objects(material, n, Mat156, "material"),
+            _objects(HatzeParams() if hatze is None else hatze, n, HatzeParams, "hatze"),
+            kp, kd, delay, int(delay_slots), mode, integrator, 0.0 if steady else calcium_init, steady)
+
+    def run(self, times, lengths, velocities) -> BatchResult:
+        """Many steps in one C++ call (no Python loop).
+
+        Parameters
+        ----------
+        times : array_like, shape (n_steps,)
+            Strictly increasing times [s] (after the last step's time).
+        lengths, velocities : array_like, shape (n_steps, n_muscles)
+            Muscle lengths [m] (> 0) and lengthening velocities [m/s].
+
+        Everything is checked before the first step; a rejected call changes
+        nothing. Returns a :class:`BatchResult`.
+        """
+        times = np.ascontiguousarray(times, dtype=float)
+        outputs = self._run(times, lengths, velocities)
+        return BatchResult(times.copy(), *outputs)
+
+    def __repr__(self):
+        return (f"ephc.Controller(n_muscles={self.n_muscles}, mode={self.mode!r}, "
+                f"integrator={self.integrator!r}, delay_slots={self.delay_slots}, steps={self.step_count})")
