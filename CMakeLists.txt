@@ -79,6 +79,7 @@ if(EPHC_BUILD_PYTHON)
     cpp/bindings/expose_curve.cpp
     cpp/bindings/expose_activation.cpp
     cpp/bindings/expose_mat156.cpp
+    cpp/bindings/expose_delay_line.cpp
     cpp/bindings/expose_controller.cpp)
   target_link_libraries(_core PRIVATE ephc_core)
   install(TARGETS _core DESTINATION ephc)

@@ -34,7 +34,7 @@ std::vector<ScheduleEntry> to_schedule(const py::handle& value, Eigen::Index n, 
     } catch (const py::cast_error&) {
       throw py::type_error(std::string(name) + (i >= 0 ? "[" + std::to_string(i) + "]" : std::string()) +
                            " must be a number or an ephc.Curve, got " +
-                           py::str(py::type::of(item)).cast<std::string>());
+                           py::type::of(item).attr("__name__").cast<std::string>());
     }
   };
   if (py::isinstance<Curve>(value) || py::isinstance<py::float_>(value) || py::isinstance<py::int_>(value))

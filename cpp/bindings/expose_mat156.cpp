@@ -20,7 +20,7 @@ std::shared_ptr<const Curve> curve_or_constant(const py::handle& value, const ch
     return std::make_shared<const Curve>(Curve::constant(c));
   }
   throw py::type_error(std::string(name) + " must be None, a number or an ephc.Curve, got " +
-                       py::str(py::type::of(value)).cast<std::string>());
+                       py::type::of(value).attr("__name__").cast<std::string>());
 }
 
 }  // namespace

@@ -8,5 +8,6 @@ PYBIND11_MODULE(_core, m) {
   ephc::bindings::expose_curve(m);
   ephc::bindings::expose_activation(m);
   ephc::bindings::expose_mat156(m);
+  ephc::bindings::expose_delay_line(m);
   ephc::bindings::expose_controller(m);
 }

@@ -12,6 +12,7 @@ SI units (m, s, kg, N, Pa). The physics and the step contract are in
 from . import _core
 from ._core import (
     Curve,
+    DelayLine,
     HatzeParams,
     Mat156,
     StepResult,
@@ -31,6 +32,7 @@ __all__ = [
     "BatchResult",
     "Controller",
     "Curve",
+    "DelayLine",
     "HatzeParams",
     "Mat156",
     "StepResult",

@@ -315,11 +315,12 @@ def exponential_passive(stretch, ssm, cer):
     stretch: lam_s [-], any shape; ssm: strain at which the passive stress reaches
     PIS [-] (> 0); cer: exponential constant [-].  With e = lam_s - 1:
     0 for e < 0; (exp(CER e / SSM) - 1) / (exp(CER) - 1) for CER != 0; e / SSM for CER = 0.
-    (Written with exp(.) - 1 as the SPEC states it, not expm1.)  Returns stress / PIS [-].
+    exp(.) - 1 is evaluated with expm1, as in the C++ core, which keeps full
+    relative accuracy at small strain (docs/decisions.md D4).  Returns stress / PIS [-].
     """
     e = np.asarray(stretch, dtype=float) - 1.0
     if cer != 0.0:
-        value = (np.exp(cer * e / ssm) - 1.0) / (np.exp(cer) - 1.0)
+        value = np.expm1(cer * e / ssm) / np.expm1(cer)
     else:
         value = e / ssm
     return np.where(e < 0.0, 0.0, value)

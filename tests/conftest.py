@@ -1,0 +1,6 @@
+"""pytest configuration: makes tests/support.py importable (import mode is importlib)."""
+
+import os
+import sys
+
+sys.path.insert(0, os.path.dirname(__file__))

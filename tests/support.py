@@ -1,0 +1,109 @@
+"""Shared tolerances and builders for the ephc test suite.
+
+Every tolerance the suite uses is defined here, once, with the reason for it.
+"""
+
+import numpy as np
+
+import ephc
+from ephc import reference as ref
+
+#: Tolerances, each with what it covers.
+TOL = {
+    # C++ core vs NumPy reference on the same inputs (SPEC 7: 1e-12 relative).
+    # The absolute floor is relative to the signal's own scale: values that
+    # cancel to ~0 (e.g. a force-velocity value at v_n = -1) agree to rounding
+    # of the operands, not of the result.
+    "core_vs_reference_rel": 1e-12,
+    "core_vs_reference_floor": 1e-12,
+    # SPEC test vectors are printed with 6 significant digits.
+    "spec_hatze": 5e-7,
+    "spec_curves": 5e-6,
+    # Tabulated default curves vs their closed forms between grid points (D5).
+    "table_interpolation": 5e-5,
+    # Rounding of a few floating-point operations.
+    "rounding": 1e-13,
+}
+
+
+def assert_close(actual, expected, rel=TOL["core_vs_reference_rel"], floor=TOL["core_vs_reference_floor"],
+                 what=""):
+    """|actual - expected| <= rel * |expected| + floor * max|expected| elementwise."""
+    actual = np.asarray(actual, dtype=float)
+    expected = np.asarray(expected, dtype=float)
+    assert actual.shape == expected.shape, f"{what}: shape {actual.shape} != {expected.shape}"
+    scale = max(float(np.max(np.abs(expected))) if expected.size else 0.0, 1e-300)
+    bound = rel * np.abs(expected) + floor * scale
+    err = np.abs(actual - expected)
+    worst = int(np.argmax(err - bound)) if err.size else 0
+    assert np.all(err <= bound), (
+        f"{what}: worst at index {worst}: {actual.flat[worst]!r} vs {expected.flat[worst]!r} "
+        f"(error {err.flat[worst]:.3e} > bound {bound.flat[worst]:.3e})")
+
+
+OUTPUTS = ("stimulation", "calcium", "activation", "stress", "force")
+
+
+def random_model(seed, n=23, mode="paper", integrator="exact", calcium_init=None):
+    """Keyword arguments for ephc.Controller / reference.Controller and the schedules.
+
+    Mixes every feature: per-muscle gains, delays (some 0), Hatze sets, materials
+    (defaults, custom curves, constants, exponential passive, both rate forms),
+    constant and curve schedules, feedback switch-on times.
+    """
+    rng = np.random.default_rng(seed)
+    l_opt = rng.uniform(0.04, 0.3, n)
+    hatze_sets = [ephc.HatzeParams(), ephc.HatzeParams.kistemaker2006(),
+                  ephc.HatzeParams(m=rng.uniform(5, 30), rho_c=rng.uniform(2, 10), l_rho=rng.uniform(2, 3.5),
+                                   nu=rng.uniform(1.5, 3.5), a_min=rng.uniform(0, 0.05))]
+    wavy_fl = ephc.Curve(np.linspace(0.3, 1.8, 13), 0.2 + rng.uniform(0, 1, 13))
+    materials = [
+        ephc.Mat156(1e6, 5.0),
+        ephc.Mat156(3e5, 2.2, dmp=rng.uniform(0, 200), rate_form="engineering"),
+        ephc.Mat156(1e6, 5.0, svs=wavy_fl, ssm=0.4, cer=rng.uniform(1, 8)),
+        ephc.Mat156(5e5, 8.0, svs=1.0, svr=ephc.curves.force_velocity(a_rel0=0.3, step=0.002), ssp=0.0,
+                    sfr=ephc.Curve([0.5, 1.0, 1.5], [0.8, 1.0, 1.3]), dmp=50.0),
+        ephc.Mat156(1e6, 5.0, ssm=0.6),
+    ]
+    delay = rng.uniform(0.005, 0.05, n)
+    delay[rng.uniform(size=n) < 0.2] = 0.0
+    if calcium_init is None:
+        calcium_init = rng.uniform(0, 0.3, n)
+    kwargs = dict(
+        l_opt=l_opt, area=rng.uniform(1e-5, 5e-4, n),
+        material=[materials[i % len(materials)] for i in range(n)],
+        hatze=[hatze_sets[i % len(hatze_sets)] for i in range(n)],
+        kp=rng.uniform(0, 8, n), kd=rng.uniform(0, 0.3, n), delay=delay,
+        delay_slots=int(rng.integers(1, 40)), mode=mode, integrator=integrator, calcium_init=calcium_init)
+    target_curve = ephc.Curve([0.0, 0.1, 0.25, 0.4], l_opt[0] * np.array([1.0, 0.85, 0.9, 1.1]))
+    targets = [target_curve if i % 3 == 0 else float(l_opt[i] * rng.uniform(0.8, 1.1)) for i in range(n)]
+    open_curve = ephc.Curve([0.05, 0.2, 0.3], [0.0, 0.3, -0.1])
+    open_loop = [open_curve if i % 4 == 1 else float(rng.uniform(-0.05, 0.2)) for i in range(n)]
+    feedback_on = np.where(rng.uniform(size=n) < 0.5, -np.inf, rng.uniform(0, 0.2, n))
+    return kwargs, targets, open_loop, feedback_on
+
+
+def trajectory(seed, l_opt, n_steps=400, dt_range=(2e-5, 4e-3)):
+    """Times with uneven steps and smooth lengths [m] / velocities [m/s], (n_steps, n)."""
+    rng = np.random.default_rng(seed + 1000)
+    times = 0.013 + np.cumsum(rng.uniform(*dt_range, n_steps))
+    omega = rng.uniform(2, 40, l_opt.size)
+    phase = rng.uniform(0, 2 * np.pi, l_opt.size)
+    amplitude = rng.uniform(0.02, 0.35, l_opt.size)
+    arg = np.outer(times, omega) + phase
+    lengths = l_opt * (1.0 + amplitude * np.sin(arg))
+    velocities = l_opt * amplitude * omega * np.cos(arg)
+    return times, lengths, velocities
+
+
+def build_pair(seed, **options):
+    """The same random model as an ephc.Controller and a reference.Controller."""
+    kwargs, targets, open_loop, feedback_on = random_model(seed, **options)
+    pair = []
+    for cls in (ephc.Controller, ref.Controller):
+        ctrl = cls(**kwargs)
+        ctrl.set_target_length(targets)
+        ctrl.set_open_loop(open_loop)
+        ctrl.set_feedback_on(feedback_on)
+        pair.append(ctrl)
+    return pair[0], pair[1], kwargs

@@ -1,0 +1,170 @@
+"""The C++ controller against the NumPy reference (SPEC 7) and its own batch mode."""
+
+import numpy as np
+import pytest
+
+import ephc
+from ephc import reference as ref
+from support import OUTPUTS, TOL, assert_close, build_pair, trajectory
+
+
+@pytest.mark.parametrize("mode", ["paper", "ehtm"])
+@pytest.mark.parametrize("integrator", ["exact", "euler"])
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_core_matches_reference_on_random_models(mode, integrator, seed):
+    core, oracle, kwargs = build_pair(seed, mode=mode, integrator=integrator)
+    times, lengths, velocities = trajectory(seed, kwargs["l_opt"])
+    for k, t in enumerate(times):
+        got = core.step(t, lengths[k], velocities[k])
+        want = oracle.step(t, lengths[k], velocities[k])
+        for name in OUTPUTS:
+            assert_close(getattr(got, name), getattr(want, name), what=f"step {k} {name}")
+
+
+def test_steady_calcium_init_matches_reference():
+    core, oracle, kwargs = build_pair(7, calcium_init="steady")
+    times, lengths, velocities = trajectory(7, kwargs["l_opt"], n_steps=50)
+    first_core = core.step(times[0], lengths[0], velocities[0])
+    first_ref = oracle.step(times[0], lengths[0], velocities[0])
+    np.testing.assert_array_equal(first_core.calcium, first_core.stimulation)
+    for name in OUTPUTS:
+        assert_close(getattr(first_core, name), getattr(first_ref, name), what=name)
+
+
+def test_results_do_not_depend_on_how_the_controller_is_driven():
+    """step() one by one, step(out=...) and one run() give bit-identical outputs."""
+    seed = 4
+    a, _, kwargs = build_pair(seed)
+    b, _, _ = build_pair(seed)
+    c, _, _ = build_pair(seed)
+    times, lengths, velocities = trajectory(seed, kwargs["l_opt"], n_steps=200)
+    batch = c.run(times, lengths, velocities)
+    out = ephc.StepResult(a.n_muscles)
+    for k, t in enumerate(times):
+        one = a.step(t, lengths[k], velocities[k])
+        b.step(t, lengths[k], velocities[k], out=out)
+        for name in OUTPUTS:
+            np.testing.assert_array_equal(getattr(one, name), getattr(out, name))
+            np.testing.assert_array_equal(getattr(one, name), getattr(batch, name)[k])
+    assert c.step_count == a.step_count == len(times)
+    np.testing.assert_array_equal(batch.time, times)
+
+
+def test_batch_can_continue_a_stepped_run():
+    a, oracle, kwargs = build_pair(5)
+    times, lengths, velocities = trajectory(5, kwargs["l_opt"], n_steps=120)
+    for k in range(60):
+        a.step(times[k], lengths[k], velocities[k])
+        oracle.step(times[k], lengths[k], velocities[k])
+    batch = a.run(times[60:], lengths[60:], velocities[60:])
+    for k in range(60, 120):
+        want = oracle.step(times[k], lengths[k], velocities[k])
+        for name in OUTPUTS:
+            assert_close(getattr(batch, name)[k - 60], getattr(want, name), what=f"{name} step {k}")
+
+
+def test_first_call_outputs_follow_decision_d2():
+    """At t0: delayed signals are the current ones, gamma = calcium_init, a = Hatze(gamma, l/l_opt)."""
+    mat = ephc.Mat156(1e6, 5.0)
+    ctrl = ephc.Controller([0.1, 0.2], [1e-4, 2e-4], mat, kp=2.0, kd=0.1, delay=0.03, calcium_init=[0.2, 0.0])
+    ctrl.set_target_length([0.09, 0.2])
+    ctrl.set_open_loop(0.1)
+    res = ctrl.step(0.5, [0.1, 0.2], [0.05, 0.0])
+    u_closed = np.clip(2.0 * (0.1 - 0.09) / 0.1 + 0.1 * 0.05 / 0.1, 0, 1)
+    np.testing.assert_allclose(res.stimulation, [min(u_closed + 0.1, 1.0), 0.1], rtol=0, atol=TOL["rounding"])
+    np.testing.assert_array_equal(res.calcium, [0.2, 0.0])
+    np.testing.assert_allclose(res.activation, ephc.hatze_activation([0.2, 0.0], [1.0, 1.0]), rtol=TOL["rounding"])
+    stress = ephc.mat156_stress(res.activation, [1.0, 1.0], [0.5, 0.0], mat)
+    np.testing.assert_allclose(res.stress, stress, rtol=TOL["rounding"])
+    np.testing.assert_allclose(res.force, stress * [1e-4, 2e-4], rtol=TOL["rounding"])
+
+
+def test_isometric_muscle_reaches_the_closed_form_activation_and_force():
+    """Held at l_opt with constant u: gamma -> u (exact ODE), F -> A PIS (a SVS(1) SVR(0) + SSP(1))."""
+    mat = ephc.Mat156(1e6, 5.0)
+    area, u = 3e-4, 0.3
+    ctrl = ephc.Controller(0.1, area, mat, kp=0.0, kd=0.0, delay=0.0)
+    ctrl.set_open_loop(u)
+    dt = 1e-3
+    for k in range(500):
+        res = ctrl.step(k * dt, [0.1], [0.0])
+    t = 499 * dt
+    gamma = u * (1 - np.exp(-10.0 * t))
+    np.testing.assert_allclose(res.calcium, gamma, rtol=1e-12)
+    a = ephc.hatze_activation(gamma, 1.0)
+    passive = ephc.curves.haeufle_passive(1.0)
+    np.testing.assert_allclose(res.force, area * 1e6 * (a * 1.0 * 1.0 + passive), rtol=TOL["table_interpolation"])
+
+
+def test_feedback_switches_on_at_its_time():
+    ctrl = ephc.Controller(0.1, 1e-4, ephc.Mat156(1e6, 5.0), kp=5.0, kd=0.0, delay=0.0)
+    ctrl.set_target_length(0.08)
+    ctrl.set_feedback_on(0.1)
+    before = ctrl.step(0.05, [0.1], [0.0]).stimulation[0]
+    after = ctrl.step(0.1, [0.1], [0.0]).stimulation[0]
+    assert before == 0.0
+    assert after == pytest.approx(min(5.0 * 0.02 / 0.1, 1.0), abs=TOL["rounding"])
+
+
+def test_paper_mode_clamps_pd_before_the_sum_and_ehtm_does_not():
+    """Muscle shorter than its target: paper's PD clamps at 0, ehtm adds nothing (l_d <= target);
+    muscle longer, shortening fast: paper clamps the negative PD at 0, ehtm adds it."""
+    common = dict(l_opt=0.1, area=1e-4, material=ephc.Mat156(1e6, 5.0), kp=1.0, kd=0.1, delay=0.0)
+    for mode, expected in [("paper", 0.2), ("ehtm", 0.2 + (1.0 * 0.01 + 0.1 * -0.5) / 0.1)]:
+        ctrl = ephc.Controller(mode=mode, **common)
+        ctrl.set_target_length(0.1)
+        ctrl.set_open_loop(0.2)
+        res = ctrl.step(0.0, [0.11], [-0.5])
+        assert res.stimulation[0] == pytest.approx(max(expected, 0.0), abs=TOL["rounding"]), mode
+
+
+def test_euler_converges_to_exact_as_dt_shrinks():
+    """Paper Eq. 4 (explicit Euler) is first order: the error halves with dt."""
+    errors = []
+    for dt in (4e-3, 2e-3, 1e-3, 5e-4):
+        finals = {}
+        for integrator in ("exact", "euler"):
+            ctrl = ephc.Controller(0.1, 1e-4, ephc.Mat156(1e6, 5.0), kp=0.0, kd=0.0, delay=0.0,
+                                   integrator=integrator)
+            ctrl.set_open_loop(ephc.Curve([0.0, 0.2, 0.4], [0.0, 0.8, 0.2]))
+            times = np.arange(0.0, 0.4 + dt / 2, dt)
+            res = ctrl.run(times, np.full((times.size, 1), 0.1), np.zeros((times.size, 1)))
+            finals[integrator] = res.calcium[:, 0]
+        errors.append(np.max(np.abs(finals["euler"] - finals["exact"])))
+    ratios = np.array(errors[:-1]) / np.array(errors[1:])
+    assert np.all((ratios > 1.8) & (ratios < 2.2)), ratios
+
+
+def test_target_curve_and_open_loop_schedules_are_evaluated_at_t():
+    target = ephc.Curve([0.0, 1.0], [0.10, 0.08])
+    ctrl = ephc.Controller([0.1, 0.1], 1e-4, ephc.Mat156(1e6, 5.0))
+    ctrl.set_target_length([target, 0.095])
+    ctrl.set_open_loop([0.0, ephc.Curve([0.0, 2.0], [0.0, 1.0])])
+    np.testing.assert_allclose(ctrl.target_length_at(0.5), [0.09, 0.095], rtol=1e-15)
+    np.testing.assert_allclose(ctrl.open_loop_at(0.5), [0.0, 0.25], rtol=1e-15)
+    np.testing.assert_allclose(ctrl.target_length_at(2.0), [0.06, 0.095], rtol=1e-14)  # linear extrapolation
+
+
+def test_default_target_is_l_opt_and_parameters_broadcast():
+    ctrl = ephc.Controller(np.array([0.1, 0.2, 0.3]), 1e-4, ephc.Mat156(1e6, 5.0), kp=[1, 2, 3])
+    np.testing.assert_array_equal(ctrl.target_length_at(0.0), [0.1, 0.2, 0.3])
+    np.testing.assert_array_equal(ctrl.area, [1e-4] * 3)
+    np.testing.assert_array_equal(ctrl.kp, [1, 2, 3])
+    assert ctrl.n_muscles == 3 and ctrl.mode == "paper" and ctrl.integrator == "exact"
+    assert ctrl.delay_slots == 32 and ctrl.materials[0].pis == 1e6
+
+
+def test_step_returns_views_without_copies():
+    ctrl = ephc.Controller(np.full(5, 0.1), 1e-4, ephc.Mat156(1e6, 5.0))
+    out = ephc.StepResult(5)
+    forces = out.force
+    ctrl.step(0.0, np.full(5, 0.11), np.zeros(5), out=out)
+    assert np.shares_memory(forces, out.force)
+    assert forces[0] == out.force[0] and forces[0] > 0
+
+
+def test_state_memory_is_linear_in_the_delay_slots():
+    sizes = [ephc.Controller(0.1, 1e-4, ephc.Mat156(1e6, 5.0), delay_slots=k).state_bytes_per_muscle
+             for k in (8, 16, 32)]
+    per_slot = 2 * 8  # two signals (length, velocity) x one double
+    assert sizes[1] - sizes[0] == 8 * per_slot and sizes[2] - sizes[1] == 16 * per_slot
