@@ -15,6 +15,7 @@ option(EPHC_BUILD_PYTHON "Build the pybind11 extension ephc._core" OFF)
 option(EPHC_BUILD_TESTS "Build the C++ tests (ctest)" ON)
 option(EPHC_BUILD_BENCH "Build the C++ microbenchmarks" OFF)
 option(EPHC_NATIVE "Compile for this machine's CPU (-march=native); not portable" OFF)
+option(EPHC_WERROR "Treat warnings in ephc's own code as errors" OFF)
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -49,6 +50,9 @@ message(STATUS "ephc ${PROJECT_VERSION}: Eigen ${Eigen3_VERSION} from ${Eigen3_D
 configure_file(cpp/include/ephc/version.h.in "${CMAKE_CURRENT_BINARY_DIR}/generated/ephc/version.h" @ONLY)
 
 set(EPHC_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion)
+if(EPHC_WERROR)
+  list(APPEND EPHC_WARNINGS -Werror)
+endif()
 
 add_library(ephc_core STATIC
   cpp/src/error.cpp
@@ -96,4 +100,5 @@ endif()
 if(EPHC_BUILD_BENCH)
   add_executable(ephc_bench_step bench/bench_step.cpp)
   target_link_libraries(ephc_bench_step PRIVATE ephc_core)
+  target_compile_options(ephc_bench_step PRIVATE ${EPHC_WARNINGS})
 endif()

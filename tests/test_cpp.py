@@ -1,0 +1,36 @@
+"""Builds the C++ library and its ctest suite with plain CMake (no Python) and runs it.
+
+This checks that the top-level CMakeLists.txt works outside scikit-build-core,
+that ephc's own C++ compiles warning-free (-Werror) and that the C++ tests
+(tests/cpp, SPEC test values) pass.
+"""
+
+import os
+import pathlib
+import shutil
+import subprocess
+import sys
+import sysconfig
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+
+def _tool(name):
+    scripts = sysconfig.get_path("scripts")
+    return shutil.which(name, path=os.pathsep.join([scripts, os.environ.get("PATH", "")]))
+
+
+def test_cmake_build_and_ctest(tmp_path):
+    cmake, ctest = _tool("cmake"), _tool("ctest")
+    assert cmake and ctest, "cmake is a test dependency (pip install '.[test]')"
+    configure = [cmake, "-S", str(ROOT), "-B", str(tmp_path), "-DEPHC_BUILD_TESTS=ON", "-DEPHC_WERROR=ON",
+                 "-DEPHC_BUILD_BENCH=ON", "-DCMAKE_BUILD_TYPE=Release", f"-DPython_EXECUTABLE={sys.executable}"]
+    ninja = _tool("ninja")
+    if ninja:
+        configure += ["-G", "Ninja", f"-DCMAKE_MAKE_PROGRAM={ninja}"]
+    for command in (configure, [cmake, "--build", str(tmp_path), "--parallel", "2"],
+                    [ctest, "--test-dir", str(tmp_path), "--output-on-failure"]):
+        done = subprocess.run(command, capture_output=True, text=True)
+        assert done.returncode == 0, f"{' '.join(command)}\n{done.stdout[-4000:]}\n{done.stderr[-4000:]}"
+    run = subprocess.run([str(tmp_path / "ephc_cpp_tests")], capture_output=True, text=True)
+    assert run.returncode == 0 and "0 failed" in run.stdout, run.stdout
