@@ -71,6 +71,9 @@ target_include_directories(ephc_core PUBLIC
   "${CMAKE_CURRENT_BINARY_DIR}/generated")
 target_link_libraries(ephc_core PUBLIC Eigen3::Eigen)
 target_compile_options(ephc_core PRIVATE ${EPHC_WARNINGS})
+# ephc reads neither errno nor floating-point traps: these let the compiler
+# inline and if-convert math without changing any result (no reassociation).
+target_compile_options(ephc_core PUBLIC $<$<CXX_COMPILER_ID:GNU,Clang>:-fno-math-errno -fno-trapping-math>)
 if(EPHC_NATIVE)
   target_compile_options(ephc_core PUBLIC -march=native)
 endif()

@@ -46,8 +46,9 @@ def test_tables_sample_the_closed_forms(curve, closed_form, table):
 
 def test_default_curves_are_flat_or_zero_outside_their_range():
     fl, fv, pe = ephc.curves.force_length(), ephc.curves.force_velocity(), ephc.curves.passive()
-    assert fl(5.0) == fl(3.5) >= 0.0 and fl(-3.0) == fl(-1.0) >= 0.0
-    assert fv(-5.0) == 0.0 and fv(10.0) == fv(3.0) > 1.47
+    assert fl(5.0) == fl(2.5) >= 0.0 and fl(-3.0) == fl(0.0) >= 0.0
+    assert fv(-5.0) == 0.0 and fv(10.0) == fv(2.0) > 1.47
+    assert fl.is_uniform() and fv.is_uniform() and pe.is_uniform()
     assert pe(0.0) == 0.0 and pe(-1.0) == 0.0 and pe(2.5) > pe(2.0)
 
 

@@ -208,17 +208,17 @@ class TestDefaultTables:
         if name == "force_length":
             assert x.size == count + 3
             np.testing.assert_array_equal(x[1:-1], grid)
-            assert (x[0], x[-1]) == (-1.0, 3.5)
+            assert (x[0], x[-1]) == pytest.approx((-0.001, 2.501), abs=1e-15)
             assert (y[0], y[-1]) == (y[1], y[-2])
         elif name == "force_velocity":
             assert x.size == count + 3
             np.testing.assert_array_equal(x[1:-1], grid)
-            assert (x[0], y[0], x[-1]) == (-2.0, 0.0, 3.0)
+            assert (x[0], y[0], x[-1]) == pytest.approx((-1.001, 0.0, 2.001), abs=1e-15)
             assert y[-1] == y[-2]
         else:
             assert x.size == count + 2
             np.testing.assert_array_equal(x[1:], grid)
-            assert (x[0], y[0]) == (0.0, 0.0)
+            assert (x[0], y[0]) == pytest.approx((0.899, 0.0), abs=1e-15)
 
     @pytest.mark.parametrize("name", TABLES)
     def test_table_equals_form_at_grid_points(self, name):

@@ -12,16 +12,16 @@ namespace {
 /// Outputs of one step, each shape (n,). The arrays the properties return
 /// are views of this object's memory: step(..., out=result) overwrites them.
 struct StepResult {
-  explicit StepResult(Eigen::Index n)
-      : stimulation(n), calcium(n), activation(n), stress(n), force(n) {}
-  Eigen::ArrayXd stimulation, calcium, activation, stress, force;
-  StepOutputs outputs() {
-    return {stimulation.data(), calcium.data(), activation.data(), stress.data(), force.data()};
-  }
+  explicit StepResult(Eigen::Index n) : data(5 * n), n(n) {}
+  Eigen::ArrayXd data;  // one allocation: stimulation, calcium, activation, stress, force
+  Eigen::Index n;
+  double* field(int k) { return data.data() + k * n; }
+  StepOutputs outputs() { return {field(0), field(1), field(2), field(3), field(4)}; }
 };
 
-py::array view(Eigen::ArrayXd& a, const py::handle& owner) {
-  return py::array_t<double>(a.size(), a.data(), owner);
+py::array view(const py::object& self, int k) {
+  StepResult& r = self.cast<StepResult&>();
+  return py::array_t<double>(r.n, r.field(k), self);
 }
 
 // A schedule value: a number, a Curve (same for all muscles), or a sequence
@@ -73,17 +73,17 @@ const double* vector_input(const InputArray& a, Eigen::Index n, const char* name
 void expose_controller(py::module_& m) {
   py::class_<StepResult>(m, "StepResult", "Outputs of Controller.step, each a float64 array of shape (n_muscles,).")
       .def(py::init<Eigen::Index>(), py::arg("n_muscles"))
-      .def_property_readonly("stimulation", [](py::object self) { return view(self.cast<StepResult&>().stimulation, self); },
+      .def_property_readonly("stimulation", [](py::object self) { return view(self, 0); },
                              "u: total stimulation, dimensionless in [0, 1] (SPEC 4)")
-      .def_property_readonly("calcium", [](py::object self) { return view(self.cast<StepResult&>().calcium, self); },
+      .def_property_readonly("calcium", [](py::object self) { return view(self, 1); },
                              "gamma: free calcium concentration, dimensionless in [0, 1] (SPEC 2)")
-      .def_property_readonly("activation", [](py::object self) { return view(self.cast<StepResult&>().activation, self); },
+      .def_property_readonly("activation", [](py::object self) { return view(self, 2); },
                              "a: Hatze activation, dimensionless (SPEC 2)")
-      .def_property_readonly("stress", [](py::object self) { return view(self.cast<StepResult&>().stress, self); },
+      .def_property_readonly("stress", [](py::object self) { return view(self, 3); },
                              "sigma: MAT_156 stress [Pa], tension positive (SPEC 5)")
-      .def_property_readonly("force", [](py::object self) { return view(self.cast<StepResult&>().force, self); },
+      .def_property_readonly("force", [](py::object self) { return view(self, 4); },
                              "F = area * sigma [N] (SPEC 5)")
-      .def_property_readonly("n_muscles", [](const StepResult& r) { return r.force.size(); });
+      .def_property_readonly("n_muscles", [](const StepResult& r) { return r.n; });
 
   py::class_<Controller>(m, "Controller")
       .def(py::init([](const py::handle& l_opt, const py::handle& area, std::vector<Mat156> material,
@@ -130,7 +130,7 @@ void expose_controller(py::module_& m) {
             const double* v = vector_input(velocity, n, "velocity");
             if (out.is_none()) out = py::cast(StepResult(n));
             StepResult& result = out.cast<StepResult&>();
-            check_size("out", result.force.size(), n);
+            check_size("out", result.n, n);
             {
               py::gil_scoped_release release;
               c.step(t, Eigen::Map<const Eigen::ArrayXd>(l, n), Eigen::Map<const Eigen::ArrayXd>(v, n),

@@ -60,6 +60,7 @@ sfa, sfo, offa, offo : float
                              "Transformed abscissae, shape (n_points,), read-only.")
       .def_property_readonly("y", [](const Curve& c) { return to_numpy(c.y()); },
                              "Transformed ordinates, shape (n_points,), read-only.")
+      .def("is_uniform", &Curve::is_uniform, "True for equally spaced abscissae (direct O(1) look-up, D6).")
       .def("__len__", &Curve::size)
       .def("__repr__", [](const Curve& c) {
         return "Curve(" + std::to_string(c.size()) + " points, x in [" + std::to_string(c.x().front()) +

@@ -1,12 +1,17 @@
 #include "ephc/controller.h"
 
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <string>
 
 #include "ephc/error.h"
 
 namespace ephc {
+
+namespace {
+constexpr double kInfinity = std::numeric_limits<double>::infinity();
+}  // namespace
 
 Controller::Controller(MuscleSet muscles, const Eigen::Ref<const Eigen::ArrayXd>& calcium_init,
                        bool steady)
@@ -37,15 +42,23 @@ void Controller::set_feedback_on(const Eigen::Ref<const Eigen::ArrayXd>& times) 
 
 void Controller::check_inputs(double t, double t_before, const double* length,
                               const double* velocity, Eigen::Index step_index) const {
-  const std::string at = step_index >= 0 ? " at step " + std::to_string(step_index) : "";
-  if (!std::isfinite(t)) throw_out_of_range("t" + at, -1, t, kFinite);
-  if (initialized_ || step_index > 0)
-    if (!(t > t_before))
-      throw_out_of_range("t" + at, -1, t,
-                         "> the previous time " + std::to_string(t_before) + " (time must increase strictly)");
+  // Names are built only when something is wrong.
+  const auto name = [step_index](const char* what) {
+    return step_index >= 0 ? std::string(what) + " at step " + std::to_string(step_index) : std::string(what);
+  };
+  if (!std::isfinite(t)) throw_out_of_range(name("t"), -1, t, kFinite);
+  if ((initialized_ || step_index > 0) && !(t > t_before)) {
+    char previous[64];
+    std::snprintf(previous, sizeof previous, "%.17g", t_before);
+    throw_out_of_range(name("t"), -1, t,
+                       std::string("> the previous time ") + previous + " (time must increase strictly)");
+  }
+  // A vectorised pass answers "all good?"; only a failure pays for the search.
+  const Eigen::Map<const Eigen::ArrayXd> l(length, size()), v(velocity, size());
+  if (((l > 0.0) && (l < kInfinity) && (v.abs() < kInfinity)).all()) return;
   for (Eigen::Index i = 0; i < size(); ++i) {
-    if (!is_finite_positive(length[i])) throw_out_of_range("length" + at, i, length[i], kFinitePositive);
-    if (!std::isfinite(velocity[i])) throw_out_of_range("velocity" + at, i, velocity[i], kFinite);
+    if (!is_finite_positive(length[i])) throw_out_of_range(name("length"), i, length[i], kFinitePositive);
+    if (!std::isfinite(velocity[i])) throw_out_of_range(name("velocity"), i, velocity[i], kFinite);
   }
 }
 

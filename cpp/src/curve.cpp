@@ -34,9 +34,9 @@ Curve::Curve(std::vector<double> abscissa, std::vector<double> ordinate, double 
       throw_out_of_range("x", static_cast<Eigen::Index>(i), x_[i],
                          "> x[" + std::to_string(i - 1) + "] = " + std::to_string(x_[i - 1]) +
                              " (abscissae must increase strictly)");
-  slope_.resize(x_.size() - 1);
+  segments_.resize(x_.size() - 1);
   for (std::size_t i = 0; i + 1 < x_.size(); ++i)
-    slope_[i] = (y_[i + 1] - y_[i]) / (x_[i + 1] - x_[i]);
+    segments_[i] = {x_[i], y_[i], (y_[i + 1] - y_[i]) / (x_[i + 1] - x_[i])};
   flat_ = std::all_of(y_.begin(), y_.end(), [&](double v) { return v == y_.front(); });
   build_index();
 }
@@ -46,20 +46,32 @@ Curve Curve::constant(double value) { return Curve({0.0, 1.0}, {value, value}); 
 void Curve::build_index() {
   const std::size_t segments = x_.size() - 1;
   const double range = x_.back() - x_.front();
-  double smallest = range;
-  for (std::size_t i = 0; i < segments; ++i) smallest = std::min(smallest, x_[i + 1] - x_[i]);
-  // Bucket width at most the smallest spacing (one breakpoint per bucket),
-  // but never more than 16 buckets per segment plus a few.
-  const double wanted = std::ceil(range / smallest);
-  const double cap = 16.0 * static_cast<double>(segments) + 64.0;
-  const auto buckets = static_cast<std::size_t>(
-      std::max(static_cast<double>(segments), std::min(wanted, cap)));
-  bucket_scale_ = static_cast<double>(buckets) / range;
-  bucket_.resize(buckets);
   x_front_ = x_.front();
   x_back_ = x_.back();
   last_segment_ = segments - 1;
+  // Equal spacing up to rounding of start + i * step: one bucket per segment,
+  // and the bucket number is the segment (the scans in segment() fix rounding).
+  const double spacing = range / static_cast<double>(segments);
+  double smallest = range;
+  uniform_ = true;
+  for (std::size_t i = 0; i < segments; ++i) {
+    smallest = std::min(smallest, x_[i + 1] - x_[i]);
+    const double on_grid = x_.front() + static_cast<double>(i + 1) * spacing;
+    uniform_ = uniform_ && std::abs(x_[i + 1] - on_grid) <= 1e-13 * std::max(range, std::abs(x_[i + 1]));
+  }
+  // Otherwise: bucket width at most the smallest spacing (one breakpoint per
+  // bucket), but never more than 16 buckets per segment plus a few.
+  const double wanted = uniform_ ? static_cast<double>(segments) : std::ceil(range / smallest);
+  const double cap = 16.0 * static_cast<double>(segments) + 64.0;
+  const auto buckets = static_cast<std::size_t>(std::max(static_cast<double>(segments), std::min(wanted, cap)));
+  bucket_scale_ = static_cast<double>(buckets) / range;
   last_bucket_ = buckets - 1;
+  max_position_ = static_cast<double>(segments - 1);
+  if (uniform_) {
+    bucket_.clear();
+    return;
+  }
+  bucket_.resize(buckets);
   std::size_t i = 0;
   for (std::size_t b = 0; b < buckets; ++b) {
     const double edge = x_.front() + static_cast<double>(b) / bucket_scale_;

@@ -47,28 +47,37 @@ double haeufle_passive(double stretch, const PassiveParams& p) {
   return p.f_pee * std::pow((stretch - p.l0) / (1.0 + p.d_w_des - p.l0), p.nu_pee);
 }
 
+// Uniform grids whose flat ends are one extra grid step repeating the end
+// value, so the curves stay uniform (O(1) direct look-up) and extrapolate
+// flat (docs/decisions.md D5).
 Curve force_length_curve(const ForceLengthParams& p, double step) {
   check_step(step);
-  std::vector<double> x{-1.0}, y{haeufle_force_length(0.0, p)};
+  std::vector<double> x, y;
   sample([&](double s) { return haeufle_force_length(s, p); }, 0.0, 2.5, step, x, y);
-  x.push_back(3.5);
+  x.insert(x.begin(), -step);
+  y.insert(y.begin(), y.front());
+  x.push_back(x.back() + step);
   y.push_back(y.back());
   return Curve(std::move(x), std::move(y));
 }
 
 Curve force_velocity_curve(const ForceVelocityParams& p, double step) {
   check_step(step);
-  std::vector<double> x{-2.0}, y{haeufle_force_velocity(-1.0, p)};
+  std::vector<double> x, y;
   sample([&](double v) { return haeufle_force_velocity(v, p); }, -1.0, 2.0, step, x, y);
-  x.push_back(3.0);
+  x.insert(x.begin(), -1.0 - step);
+  y.insert(y.begin(), y.front());
+  x.push_back(x.back() + step);
   y.push_back(y.back());
   return Curve(std::move(x), std::move(y));
 }
 
 Curve passive_curve(const PassiveParams& p, double step) {
   check_step(step);
-  std::vector<double> x{p.l0 > 0.0 ? 0.0 : p.l0 - 1.0}, y{0.0};
+  std::vector<double> x, y;
   sample([&](double s) { return haeufle_passive(s, p); }, p.l0, 2.0, step, x, y);
+  x.insert(x.begin(), p.l0 - step);
+  y.insert(y.begin(), 0.0);
   return Curve(std::move(x), std::move(y));
 }
 

@@ -33,7 +33,7 @@ def force_length(d_w_asc=0.35, d_w_des=0.35, nu_asc=3.0, nu_des=1.5, step=0.001)
     """SVS: active force-length relation vs stretch l/l_opt (dimensionless).
 
     exp(-|(stretch - 1)/d_w|^nu), with (d_w_asc, nu_asc) below stretch 1 and
-    (d_w_des, nu_des) above. Tabulated every ``step`` on [0, 2.5], flat outside.
+    (d_w_des, nu_des) above. Tabulated every ``step`` on [0, 2.5], flat outside (docs/decisions.md D5).
     """
     return _force_length_curve(ForceLengthParams(d_w_asc, d_w_des, nu_asc, nu_des), step)
 

@@ -337,41 +337,43 @@ def _grid(start, stop, step, name):
 
 
 def default_force_length_table(step=0.001):
-    """Default SVS table (D5): Haeufle force-length at x = 0.001 i, i = 0..2500, plus flat ends.
+    """Default SVS table (D5): Haeufle force-length at x = i * step over [0, 2.5], flat ends.
 
-    Returns (x, y) float arrays: the samples x = i * step over [0, 2.5] with
-    y = :func:`haeufle_force_length` (defaults), with the extra points
-    (-1, y(0)) before and (3.5, y(2.5)) after.
+    Returns (x, y) float arrays: the samples x = i * step, i = 0..2500 (for
+    step 0.001) with y = :func:`haeufle_force_length` (defaults), plus one
+    extra grid point at each end, -step and 2.5 + step, repeating the end
+    value (so the grid stays uniform and the curve extrapolates flat).
     """
     xs = _grid(0.0, 2.5, step, "force_length")
     ys = haeufle_force_length(xs)
-    x = np.concatenate(([-1.0], xs, [3.5]))
+    x = np.concatenate(([-step], xs, [xs[-1] + step]))
     y = np.concatenate(([ys[0]], ys, [ys[-1]]))
     return x, y
 
 
 def default_force_velocity_table(step=0.001):
-    """Default SVR table (D5): Haeufle force-velocity at x = -1 + 0.001 i, i = 0..3000, plus flat ends.
+    """Default SVR table (D5): Haeufle force-velocity at x = -1 + i * step over [-1, 2], flat ends.
 
-    Returns (x, y): samples over [-1, 2] of :func:`haeufle_force_velocity`
-    (defaults), with the extra points (-2, 0) before and (3, y(2)) after.
+    Returns (x, y): samples of :func:`haeufle_force_velocity` (defaults), plus
+    the extra points (-1 - step, 0) and (2 + step, y(2)).
     """
     xs = _grid(-1.0, 2.0, step, "force_velocity")
     ys = haeufle_force_velocity(xs)
-    x = np.concatenate(([-2.0], xs, [3.0]))
-    y = np.concatenate(([0.0], ys, [ys[-1]]))
+    x = np.concatenate(([-1.0 - step], xs, [xs[-1] + step]))
+    y = np.concatenate(([ys[0]], ys, [ys[-1]]))
     return x, y
 
 
 def default_passive_table(step=0.001):
-    """Default SSP table (D5): Haeufle passive at x = 0.9 + 0.001 i, i = 0..1100, with (0, 0) before.
+    """Default SSP table (D5): Haeufle passive at x = 0.9 + i * step over [0.9, 2.0].
 
-    Returns (x, y): the point (0, 0) followed by samples over [0.9, 2.0] of
-    :func:`haeufle_passive` (defaults); beyond 2.0 the curve extrapolates linearly.
+    Returns (x, y): the point (0.9 - step, 0) followed by the samples of
+    :func:`haeufle_passive` (defaults); below 0.9 the curve is 0, beyond 2.0
+    it extrapolates linearly.
     """
     xs = _grid(0.9, 2.0, step, "passive")
     ys = haeufle_passive(xs)
-    return np.concatenate(([0.0], xs)), np.concatenate(([0.0], ys))
+    return np.concatenate(([0.9 - step], xs)), np.concatenate(([0.0], ys))
 
 
 def default_material(pis=1e6, srm=5.0, dmp=0.0, rate_form="r17", step=0.001):

@@ -12,8 +12,9 @@ namespace ephc {
 /// The stored points are already transformed: x = sfa * a + offa,
 /// y = sfo * o + offo (SPEC 6). Immutable after construction.
 ///
-/// The look-up is exact and O(1): a uniform bucket index over the abscissae
-/// finds the segment in one or two comparisons (docs/decisions.md D6).
+/// The look-up is exact and O(1): on equally spaced abscissae the segment is
+/// computed directly; otherwise a uniform bucket index over the abscissae
+/// finds it in one or two comparisons (docs/decisions.md D6).
 class Curve {
  public:
   /// abscissa, ordinate: the *DEFINE_CURVE points (>= 2, same size, finite,
@@ -27,11 +28,11 @@ class Curve {
   /// y(q); q outside [x_front, x_back] is extrapolated linearly.
   double value(double q) const {
     if (flat_) return y_[0];
-    const std::size_t i = segment(q);
-    return y_[i] + (q - x_[i]) * slope_[i];
+    const Segment& s = segments_[uniform_ ? uniform_segment(q) : segment(q)];
+    return s.y + (q - s.x) * s.slope;
   }
   /// dy/dx of the segment containing q (right-hand slope at a breakpoint).
-  double slope(double q) const { return flat_ ? 0.0 : slope_[segment(q)]; }
+  double slope(double q) const { return flat_ ? 0.0 : segments_[segment(q)].slope; }
 
   /// LS-DYNA's LCINT option: the curve resampled at lcint + 1 equally spaced
   /// abscissae between the first and last point (an approximation; lcint >= 1).
@@ -42,6 +43,18 @@ class Curve {
   std::size_t size() const noexcept { return x_.size(); }
   double min_ordinate() const noexcept;
   bool is_flat() const noexcept { return flat_; }
+  bool is_uniform() const noexcept { return uniform_; }
+
+  /// On equally spaced abscissae (x_i = x_0 + i h to within 1e-13 of the
+  /// range): the segment computed directly, without comparisons. Within that
+  /// rounding of a breakpoint it may name the neighbouring segment, which
+  /// gives the same value (the curve is continuous), so value() uses it and
+  /// slope() does not.
+  std::size_t uniform_segment(double q) const {
+    const double position = (q - x_front_) * bucket_scale_;
+    const double low = position > 0.0 ? position : 0.0;  // also NaN -> 0
+    return static_cast<std::size_t>(low < max_position_ ? low : max_position_);
+  }
 
   /// Index i of the segment [x_i, x_{i+1}] used for q: 0 below the range (and
   /// for NaN), size() - 2 above it.
@@ -51,7 +64,7 @@ class Curve {
     std::size_t bucket = static_cast<std::size_t>((q - x_front_) * bucket_scale_);
     if (bucket > last_bucket_) bucket = last_bucket_;
     const double* x = x_.data();
-    std::size_t i = bucket_[bucket];
+    std::size_t i = uniform_ ? bucket : bucket_[bucket];
     // The bucket holds the segment of its left edge and (D6) at most one
     // breakpoint: one branch-free step forward; the scans after it only run
     // for capped indices on very uneven curves and for rounding at an edge.
@@ -64,13 +77,20 @@ class Curve {
  private:
   void build_index();
 
-  std::vector<double> x_, y_, slope_;
+  // One record per segment, so a look-up touches one cache line, not three.
+  struct Segment {
+    double x, y, slope;
+  };
+  std::vector<double> x_, y_;
+  std::vector<Segment> segments_;
   std::vector<std::uint32_t> bucket_;
   // Scalars the look-up needs, cached so it does not chase vector bounds.
   double x_front_ = 0.0, x_back_ = 0.0;
   std::size_t last_segment_ = 0, last_bucket_ = 0;
   double bucket_scale_ = 0.0;  // buckets per unit abscissa
+  double max_position_ = 0.0;  // last segment index, as a double
   bool flat_ = false;          // all ordinates equal (constants): no look-up
+  bool uniform_ = false;       // equal spacing: bucket b is segment b, no index table
 };
 
 }  // namespace ephc
