@@ -196,7 +196,11 @@ A rejected call raises ValueError and leaves the controller unchanged.
       .def_property_readonly("delay_slots", [](const Controller& c) { return c.muscles().delay_slots; })
       .def_property_readonly("mode", [](const Controller& c) { return mode_name(c.muscles().mode); })
       .def_property_readonly("integrator", [](const Controller& c) { return integrator_name(c.muscles().integrator); })
-      .def_property_readonly("materials", [](const Controller& c) { return c.muscles().material; },
+      .def_property_readonly("materials", [](const Controller& c) {
+        std::vector<Mat156> materials;
+        for (Eigen::Index i = 0; i < c.size(); ++i) materials.push_back(c.muscles().material(i));
+        return materials;
+      },
                              "The n_muscles Mat156 materials.")
       .def_property_readonly("hatze", [](const Controller& c) {
         std::vector<HatzeParams> h;

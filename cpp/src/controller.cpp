@@ -135,7 +135,9 @@ void Controller::advance(double t, const double* length, const double* velocity,
     const double stretch = length[i] * inv_l_opt_[i];
     const double a = hatze_activation(calcium_[i], stretch, ms.hatze_rho_c[i], ms.hatze_l_rho[i],
                                       ms.hatze_nu[i], ms.hatze_a_min[i]);
-    const double sigma = mat156_stress(ms.material[static_cast<std::size_t>(i)], a, stretch,
+    const auto k = static_cast<std::size_t>(i);
+    const double sigma = mat156_stress(ms.pis[i], ms.srm[i], ms.dmp[i], *ms.svs[k], *ms.svr[k], *ms.sfr[k],
+                                       ms.ssp[k].get(), ms.ssm[i], ms.cer[i], ms.rate_r17[k] != 0, a, stretch,
                                        velocity[i] * inv_l_opt_[i]);
     out.stimulation[i] = u;
     out.calcium[i] = calcium_[i];

@@ -37,7 +37,6 @@ Curve::Curve(std::vector<double> abscissa, std::vector<double> ordinate, double 
   segments_.resize(x_.size() - 1);
   for (std::size_t i = 0; i + 1 < x_.size(); ++i)
     segments_[i] = {x_[i], y_[i], (y_[i + 1] - y_[i]) / (x_[i + 1] - x_[i])};
-  flat_ = std::all_of(y_.begin(), y_.end(), [&](double v) { return v == y_.front(); });
   build_index();
 }
 

@@ -24,7 +24,25 @@ MuscleSet MuscleSet::make(const Eigen::Ref<const Eigen::ArrayXd>& l_opt,
   set.kp = kp;
   set.kd = kd;
   set.delay = delay;
-  set.material = std::move(material);
+  set.pis.resize(n);
+  set.srm.resize(n);
+  set.dmp.resize(n);
+  set.ssm.resize(n);
+  set.cer.resize(n);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const Mat156& mat = material[static_cast<std::size_t>(i)];
+    mat.validate(i);
+    set.pis[i] = mat.pis;
+    set.srm[i] = mat.srm;
+    set.dmp[i] = mat.dmp;
+    set.ssm[i] = mat.ssm;
+    set.cer[i] = mat.cer;
+    set.svs.push_back(mat.svs);
+    set.svr.push_back(mat.svr);
+    set.sfr.push_back(mat.sfr);
+    set.ssp.push_back(mat.passive == PassiveModel::curve ? mat.ssp : nullptr);
+    set.rate_r17.push_back(mat.rate_form == RateForm::r17);
+  }
   set.hatze_m.resize(n);
   set.hatze_rho_c.resize(n);
   set.hatze_l_rho.resize(n);
@@ -57,8 +75,25 @@ void MuscleSet::validate() const {
   if (delay_slots < 1) throw_out_of_range("delay_slots", -1, delay_slots, "an integer >= 1");
   for (Eigen::Index i = 0; i < n; ++i) {
     hatze(i).validate(i);
-    material[static_cast<std::size_t>(i)].validate(i);
+    material(i).validate(i);
   }
+}
+
+Mat156 MuscleSet::material(Eigen::Index i) const {
+  const auto k = static_cast<std::size_t>(i);
+  Mat156 mat;
+  mat.pis = pis[i];
+  mat.srm = srm[i];
+  mat.dmp = dmp[i];
+  mat.svs = svs[k];
+  mat.svr = svr[k];
+  mat.sfr = sfr[k];
+  mat.ssp = ssp[k];
+  mat.passive = ssp[k] ? PassiveModel::curve : PassiveModel::exponential;
+  mat.ssm = ssm[i];
+  mat.cer = cer[i];
+  mat.rate_form = rate_r17[k] ? RateForm::r17 : RateForm::engineering;
+  return mat;
 }
 
 }  // namespace ephc

@@ -30,13 +30,16 @@ class BatchResult:
 
 
 def _muscle_count(values):
-    """n from the per-muscle arguments that are sequences; they must agree."""
+    """n: the common length of the per-muscle arguments given as sequences (1 if none is)."""
     n, source = None, None
     for name, value in values.items():
-        if isinstance(value, (str, Mat156, HatzeParams)) or value is None:
+        if value is None or isinstance(value, (str, Mat156, HatzeParams)):
             continue
-        size = np.size(value) if not isinstance(value, (list, tuple)) else len(value)
-        if np.ndim(value) == 0 and not isinstance(value, (list, tuple)):
+        if isinstance(value, (list, tuple)):
+            size = len(value)
+        elif np.ndim(value) > 0:
+            size = np.shape(value)[0]
+        else:
             continue
         if n is None:
             n, source = size, name

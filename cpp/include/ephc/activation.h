@@ -3,9 +3,10 @@
 #ifndef EPHC_ACTIVATION_H
 #define EPHC_ACTIVATION_H
 
-#include <algorithm>
 #include <cmath>
 #include <string>
+
+#include "ephc/branchless.h"
 
 namespace ephc {
 
@@ -25,8 +26,7 @@ struct HatzeParams {
 
 /// Guard of docs/decisions.md D7: rel_length clamped into [1e-6, l_rho - 1e-6].
 inline double hatze_clamped_length(double rel_length, double l_rho) {
-  const double low = rel_length > 1e-6 ? rel_length : 1e-6;  // min/max instructions, no branch
-  return low < l_rho - 1e-6 ? low : l_rho - 1e-6;
+  return clamp_to(rel_length, 1e-6, l_rho - 1e-6);
 }
 
 /// rho(l_rel) = rho_c (l_rho - 1) / (l_rho / l_rel - 1), l_rel = l / l_opt.
@@ -61,24 +61,23 @@ enum class CalciumIntegrator {
 CalciumIntegrator parse_integrator(const std::string& name);
 const char* integrator_name(CalciumIntegrator integrator);
 
-/// One step of the calcium ODE with u held over dt [time]; the result is
-/// clamped into [0, 1] (docs/decisions.md D7).
-inline double calcium_step(double calcium, double stimulation, double m, double dt,
-                           CalciumIntegrator integrator) {
-  const double next = integrator == CalciumIntegrator::exact
-                          ? stimulation + (calcium - stimulation) * std::exp(-m * dt)
-                          : calcium + dt * m * (stimulation - calcium);
-  return next > 0.0 ? (next < 1.0 ? next : 1.0) : 0.0;
-}
-
-/// calcium_step with the exact integrator's factor decay = exp(-m dt) given,
-/// so a kernel computes it once per distinct (m, dt).
+/// One step of the calcium ODE with u held over dt [time], given the exact
+/// integrator's factor decay = exp(-m dt) (ignored by euler), so a kernel
+/// computes it once per distinct (m, dt). The result is clamped into [0, 1]
+/// (docs/decisions.md D7).
 inline double calcium_step_with_decay(double calcium, double stimulation, double m, double dt,
                                       double decay, CalciumIntegrator integrator) {
   const double next = integrator == CalciumIntegrator::exact
                           ? stimulation + (calcium - stimulation) * decay
                           : calcium + dt * m * (stimulation - calcium);
-  return next > 0.0 ? (next < 1.0 ? next : 1.0) : 0.0;
+  return clamp_to(next, 0.0, 1.0);
+}
+
+/// One step of the calcium ODE with u held over dt [time].
+inline double calcium_step(double calcium, double stimulation, double m, double dt,
+                           CalciumIntegrator integrator) {
+  const double decay = integrator == CalciumIntegrator::exact ? std::exp(-m * dt) : 0.0;
+  return calcium_step_with_decay(calcium, stimulation, m, dt, decay, integrator);
 }
 
 }  // namespace ephc

@@ -5,6 +5,8 @@
 #include <cstdint>
 #include <vector>
 
+#include "ephc/branchless.h"
+
 namespace ephc {
 
 /// A piecewise-linear function y(x) over strictly increasing abscissae, with
@@ -27,12 +29,11 @@ class Curve {
 
   /// y(q); q outside [x_front, x_back] is extrapolated linearly.
   double value(double q) const {
-    if (flat_) return y_[0];
     const Segment& s = segments_[uniform_ ? uniform_segment(q) : segment(q)];
     return s.y + (q - s.x) * s.slope;
   }
   /// dy/dx of the segment containing q (right-hand slope at a breakpoint).
-  double slope(double q) const { return flat_ ? 0.0 : segments_[segment(q)].slope; }
+  double slope(double q) const { return segments_[segment(q)].slope; }
 
   /// LS-DYNA's LCINT option: the curve resampled at lcint + 1 equally spaced
   /// abscissae between the first and last point (an approximation; lcint >= 1).
@@ -42,7 +43,6 @@ class Curve {
   const std::vector<double>& y() const noexcept { return y_; }
   std::size_t size() const noexcept { return x_.size(); }
   double min_ordinate() const noexcept;
-  bool is_flat() const noexcept { return flat_; }
   bool is_uniform() const noexcept { return uniform_; }
 
   /// On equally spaced abscissae (x_i = x_0 + i h to within 1e-13 of the
@@ -51,9 +51,8 @@ class Curve {
   /// gives the same value (the curve is continuous), so value() uses it and
   /// slope() does not.
   std::size_t uniform_segment(double q) const {
-    const double position = (q - x_front_) * bucket_scale_;
-    const double low = position > 0.0 ? position : 0.0;  // also NaN -> 0
-    return static_cast<std::size_t>(low < max_position_ ? low : max_position_);
+    const double position = max_of((q - x_front_) * bucket_scale_, 0.0);  // NaN -> 0
+    return static_cast<std::size_t>(min_of(position, max_position_));
   }
 
   /// Index i of the segment [x_i, x_{i+1}] used for q: 0 below the range (and
@@ -89,7 +88,6 @@ class Curve {
   std::size_t last_segment_ = 0, last_bucket_ = 0;
   double bucket_scale_ = 0.0;  // buckets per unit abscissa
   double max_position_ = 0.0;  // last segment index, as a double
-  bool flat_ = false;          // all ordinates equal (constants): no look-up
   bool uniform_ = false;       // equal spacing: bucket b is segment b, no index table
 };
 

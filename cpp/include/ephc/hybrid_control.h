@@ -3,8 +3,9 @@
 #ifndef EPHC_HYBRID_CONTROL_H
 #define EPHC_HYBRID_CONTROL_H
 
-#include <algorithm>
 #include <string>
+
+#include "ephc/branchless.h"
 
 namespace ephc {
 
@@ -17,12 +18,8 @@ enum class ControlMode {
 ControlMode parse_mode(const std::string& name);
 const char* mode_name(ControlMode mode);
 
-/// x clamped into [0, 1] (NaN gives 0). Written so compilers emit min/max
-/// instructions instead of a data-dependent branch.
-inline double clamp01(double x) {
-  const double y = x > 0.0 ? x : 0.0;
-  return y < 1.0 ? y : 1.0;
-}
+/// x clamped into [0, 1].
+inline double clamp01(double x) { return clamp_to(x, 0.0, 1.0); }
 
 /// Total stimulation u in [0, 1] for one muscle (SPEC 4).
 /// delayed_length, delayed_velocity: l(t - delta) [length], v(t - delta) [length/time];

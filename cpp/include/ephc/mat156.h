@@ -56,17 +56,26 @@ inline double exponential_passive(double stretch, double ssm, double cer) {
   return std::expm1(cer * e / ssm) / std::expm1(cer);
 }
 
-/// Stress [stress] of one muscle (SPEC 5): activation a in [0, 1], stretch
-/// lam_s = l / l_opt, strain_rate eps_dot = v / l_opt [1/time].
+/// Stress [stress] of one muscle (SPEC 5) from the material's fields, the
+/// form the structure-of-arrays kernel calls. ssp == nullptr selects the
+/// exponential passive law (ssm, cer); r17 selects the R17 rate form.
+/// activation a in [0, 1], stretch lam_s = l / l_opt, strain_rate eps_dot =
+/// v / l_opt [1/time].
+inline double mat156_stress(double pis, double srm, double dmp, const Curve& svs, const Curve& svr,
+                            const Curve& sfr, const Curve* ssp, double ssm, double cer, bool r17,
+                            double activation, double stretch, double strain_rate) {
+  const double rate_term = r17 ? stretch * strain_rate : strain_rate;
+  const double rate_n = rate_term / (sfr.value(stretch) * srm);
+  const double passive = ssp ? ssp->value(stretch) : exponential_passive(stretch, ssm, cer);
+  return pis * activation * svs.value(stretch) * svr.value(rate_n) + pis * passive + dmp * rate_term;
+}
+
+/// The same for a Mat156.
 inline double mat156_stress(const Mat156& mat, double activation, double stretch,
                             double strain_rate) {
-  const double rate_term = mat.rate_form == RateForm::r17 ? stretch * strain_rate : strain_rate;
-  const double rate_n = rate_term / (mat.sfr->value(stretch) * mat.srm);
-  const double passive = mat.passive == PassiveModel::curve
-                             ? mat.ssp->value(stretch)
-                             : exponential_passive(stretch, mat.ssm, mat.cer);
-  return mat.pis * activation * mat.svs->value(stretch) * mat.svr->value(rate_n) +
-         mat.pis * passive + mat.dmp * rate_term;
+  return mat156_stress(mat.pis, mat.srm, mat.dmp, *mat.svs, *mat.svr, *mat.sfr,
+                       mat.passive == PassiveModel::curve ? mat.ssp.get() : nullptr, mat.ssm, mat.cer,
+                       mat.rate_form == RateForm::r17, activation, stretch, strain_rate);
 }
 
 }  // namespace ephc

@@ -3,6 +3,8 @@
 #define EPHC_MUSCLE_SET_H
 
 #include <Eigen/Core>
+#include <cstdint>
+#include <memory>
 #include <vector>
 
 #include "ephc/activation.h"
@@ -21,7 +23,11 @@ struct MuscleSet {
   Eigen::ArrayXd delay;  ///< neural delay [time], >= 0
   // Hatze parameters per muscle (SPEC 2).
   Eigen::ArrayXd hatze_m, hatze_rho_c, hatze_l_rho, hatze_nu, hatze_a_min;
-  std::vector<Mat156> material;  ///< one per muscle (curves are shared)
+  // *MAT_156 fields per muscle (SPEC 5); curves are shared between muscles.
+  Eigen::ArrayXd pis, srm, dmp, ssm, cer;
+  std::vector<std::shared_ptr<const Curve>> svs, svr, sfr;
+  std::vector<std::shared_ptr<const Curve>> ssp;  ///< nullptr: the exponential passive law
+  std::vector<std::uint8_t> rate_r17;             ///< 1: RateForm::r17, 0: engineering
   int delay_slots = 32;          ///< K, grid intervals per delay (SPEC 3)
   ControlMode mode = ControlMode::paper;
   CalciumIntegrator integrator = CalciumIntegrator::exact;
@@ -36,6 +42,8 @@ struct MuscleSet {
                         ControlMode mode, CalciumIntegrator integrator);
 
   Eigen::Index size() const noexcept { return l_opt.size(); }
+  /// Muscle i's material, reassembled from the arrays.
+  Mat156 material(Eigen::Index i) const;
   HatzeParams hatze(Eigen::Index i) const {
     return {hatze_m[i], hatze_rho_c[i], hatze_l_rho[i], hatze_nu[i], hatze_a_min[i]};
   }

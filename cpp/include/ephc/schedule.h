@@ -44,9 +44,6 @@ class Schedule {
   }
 
   Eigen::Index size() const noexcept { return constant_.size(); }
-  const ScheduleEntry entry(Eigen::Index i) const {
-    return {constant_[i], curve_[static_cast<std::size_t>(i)]};
-  }
 
  private:
   std::string parameter_;
