@@ -60,6 +60,12 @@ Eigen::ArrayXd per_muscle(const py::handle& value, Eigen::Index n, const char* n
       a.data(), n, Eigen::InnerStride<>(a.strides(0) / static_cast<py::ssize_t>(sizeof(double))));
 }
 
+Eigen::ArrayXd schedule_at(const Schedule& schedule, double t) {
+  Eigen::ArrayXd out(schedule.size());
+  for (Eigen::Index i = 0; i < schedule.size(); ++i) out[i] = schedule.value(i, t);
+  return out;
+}
+
 using InputArray = py::array_t<double, py::array::c_style | py::array::forcecast>;
 
 const double* vector_input(const InputArray& a, Eigen::Index n, const char* name) {
@@ -208,20 +214,10 @@ A rejected call raises ValueError and leaves the controller unchanged.
         return h;
       }, "The n_muscles HatzeParams.")
       .def(
-          "target_length_at",
-          [](const Controller& c, double t) {
-            Eigen::ArrayXd out(c.size());
-            for (Eigen::Index i = 0; i < c.size(); ++i) out[i] = c.target_length().value(i, t);
-            return out;
-          },
+          "target_length_at", [](const Controller& c, double t) { return schedule_at(c.target_length(), t); },
           py::arg("t"), "Target lengths [m] at time t [s], (n_muscles,).")
       .def(
-          "open_loop_at",
-          [](const Controller& c, double t) {
-            Eigen::ArrayXd out(c.size());
-            for (Eigen::Index i = 0; i < c.size(); ++i) out[i] = c.open_loop().value(i, t);
-            return out;
-          },
+          "open_loop_at", [](const Controller& c, double t) { return schedule_at(c.open_loop(), t); },
           py::arg("t"), "Open-loop stimulations at time t [s], (n_muscles,).")
       .def_property_readonly("state_bytes_per_muscle", &Controller::state_bytes_per_muscle,
                              "Bytes of run state per muscle (calcium, stimulation, delay lines).");

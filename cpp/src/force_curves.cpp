@@ -14,16 +14,23 @@ void check_step(double step) {
               "finite and in (0, 0.1]");
 }
 
-// Samples f at start + i * step, i = 0..round((stop - start) / step).
+// The uniform table of f at start + i * step, i = 0..round((stop - start) /
+// step), with one extra grid point before (value `before`) and, if
+// flat_after, one after repeating the last value: extra points keep the grid
+// uniform and make the extrapolation flat (docs/decisions.md D5).
 template <class F>
-void sample(F f, double start, double stop, double step, std::vector<double>& x,
-            std::vector<double>& y) {
+Curve uniform_table(F f, double start, double stop, double step, double before, bool flat_after) {
+  std::vector<double> x{start - step}, y{before};
   const long n = std::lround((stop - start) / step);
   for (long i = 0; i <= n; ++i) {
-    const double xi = start + static_cast<double>(i) * step;
-    x.push_back(xi);
-    y.push_back(f(xi));
+    x.push_back(start + static_cast<double>(i) * step);
+    y.push_back(f(x.back()));
   }
+  if (flat_after) {
+    x.push_back(x.back() + step);
+    y.push_back(y.back());
+  }
+  return Curve(std::move(x), std::move(y));
 }
 
 }  // namespace
@@ -47,38 +54,22 @@ double haeufle_passive(double stretch, const PassiveParams& p) {
   return p.f_pee * std::pow((stretch - p.l0) / (1.0 + p.d_w_des - p.l0), p.nu_pee);
 }
 
-// Uniform grids whose flat ends are one extra grid step repeating the end
-// value, so the curves stay uniform (O(1) direct look-up) and extrapolate
-// flat (docs/decisions.md D5).
 Curve force_length_curve(const ForceLengthParams& p, double step) {
   check_step(step);
-  std::vector<double> x, y;
-  sample([&](double s) { return haeufle_force_length(s, p); }, 0.0, 2.5, step, x, y);
-  x.insert(x.begin(), -step);
-  y.insert(y.begin(), y.front());
-  x.push_back(x.back() + step);
-  y.push_back(y.back());
-  return Curve(std::move(x), std::move(y));
+  const auto f = [&](double s) { return haeufle_force_length(s, p); };
+  return uniform_table(f, 0.0, 2.5, step, f(0.0), true);
 }
 
 Curve force_velocity_curve(const ForceVelocityParams& p, double step) {
   check_step(step);
-  std::vector<double> x, y;
-  sample([&](double v) { return haeufle_force_velocity(v, p); }, -1.0, 2.0, step, x, y);
-  x.insert(x.begin(), -1.0 - step);
-  y.insert(y.begin(), y.front());
-  x.push_back(x.back() + step);
-  y.push_back(y.back());
-  return Curve(std::move(x), std::move(y));
+  const auto f = [&](double v) { return haeufle_force_velocity(v, p); };
+  return uniform_table(f, -1.0, 2.0, step, f(-1.0), true);
 }
 
 Curve passive_curve(const PassiveParams& p, double step) {
   check_step(step);
-  std::vector<double> x, y;
-  sample([&](double s) { return haeufle_passive(s, p); }, p.l0, 2.0, step, x, y);
-  x.insert(x.begin(), p.l0 - step);
-  y.insert(y.begin(), 0.0);
-  return Curve(std::move(x), std::move(y));
+  const auto f = [&](double s) { return haeufle_passive(s, p); };
+  return uniform_table(f, p.l0, 2.0, step, 0.0, false);
 }
 
 }  // namespace ephc

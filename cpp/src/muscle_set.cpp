@@ -24,11 +24,9 @@ MuscleSet MuscleSet::make(const Eigen::Ref<const Eigen::ArrayXd>& l_opt,
   set.kp = kp;
   set.kd = kd;
   set.delay = delay;
-  set.pis.resize(n);
-  set.srm.resize(n);
-  set.dmp.resize(n);
-  set.ssm.resize(n);
-  set.cer.resize(n);
+  for (Eigen::ArrayXd* field : {&set.pis, &set.srm, &set.dmp, &set.ssm, &set.cer, &set.hatze_m, &set.hatze_rho_c,
+                                 &set.hatze_l_rho, &set.hatze_nu, &set.hatze_a_min})
+    field->resize(n);
   for (Eigen::Index i = 0; i < n; ++i) {
     const Mat156& mat = material[static_cast<std::size_t>(i)];
     mat.validate(i);
@@ -42,13 +40,6 @@ MuscleSet MuscleSet::make(const Eigen::Ref<const Eigen::ArrayXd>& l_opt,
     set.sfr.push_back(mat.sfr);
     set.ssp.push_back(mat.passive == PassiveModel::curve ? mat.ssp : nullptr);
     set.rate_r17.push_back(mat.rate_form == RateForm::r17);
-  }
-  set.hatze_m.resize(n);
-  set.hatze_rho_c.resize(n);
-  set.hatze_l_rho.resize(n);
-  set.hatze_nu.resize(n);
-  set.hatze_a_min.resize(n);
-  for (Eigen::Index i = 0; i < n; ++i) {
     const HatzeParams& h = hatze[static_cast<std::size_t>(i)];
     set.hatze_m[i] = h.m;
     set.hatze_rho_c[i] = h.rho_c;
