@@ -1,32 +1,34 @@
 // Branch-free max and min for the kernel's clamps. GCC compiles
-// `x > 0.0 ? x : 0.0` to a conditional jump, which mispredicts on data such
-// as muscles where about half the PD terms clamp at zero; the SSE2 max/min
-// instructions have exactly the ternary's semantics.
+// `x > 0.0 ? x : 0.0` to a conditional jump when the bound is a constant,
+// which mispredicts on data such as muscles where about half the PD terms
+// clamp at zero; with the bound hidden it emits the SSE max/min instructions,
+// whose semantics are exactly the ternary's.
 #ifndef EPHC_BRANCHLESS_H
 #define EPHC_BRANCHLESS_H
 
-#if defined(__SSE2__) || defined(_M_X64)
-#include <emmintrin.h>
-#endif
 
 namespace ephc {
 
+/// Hides a value from the optimiser (GCC and Clang on x86-64), so a clamp with a
+/// constant bound compiles to maxsd/minsd instead of a compare and jump.
+inline void opaque(double& value) {
+#if defined(__GNUC__) && defined(__x86_64__)
+  asm("" : "+x"(value));
+#else
+  (void)value;
+#endif
+}
+
 /// x > low ? x : low (NaN gives low).
 inline double max_of(double x, double low) {
-#if defined(__SSE2__) || defined(_M_X64)
-  return _mm_cvtsd_f64(_mm_max_sd(_mm_set_sd(x), _mm_set_sd(low)));
-#else
+  opaque(low);
   return x > low ? x : low;
-#endif
 }
 
 /// x < high ? x : high (NaN gives high).
 inline double min_of(double x, double high) {
-#if defined(__SSE2__) || defined(_M_X64)
-  return _mm_cvtsd_f64(_mm_min_sd(_mm_set_sd(x), _mm_set_sd(high)));
-#else
+  opaque(high);
   return x < high ? x : high;
-#endif
 }
 
 /// x clamped into [low, high] (NaN gives high: callers pass finite values).
