@@ -1,5 +1,7 @@
 #include "ephc/muscle_set.h"
 
+#include <utility>
+
 #include "ephc/error.h"
 
 namespace ephc {
@@ -57,7 +59,17 @@ MuscleSet MuscleSet::make(const Eigen::Ref<const Eigen::ArrayXd>& l_opt,
 void MuscleSet::validate() const {
   const Eigen::Index n = size();
   if (n < 1) throw InputError("l_opt", -1, "l_opt is empty: a controller needs at least 1 muscle");
-  check_size("area", area.size(), n);
+  for (const auto& [name, field] : {std::pair<const char*, const Eigen::ArrayXd*>{"area", &area}, {"kp", &kp},
+                                    {"kd", &kd}, {"delay", &delay}, {"hatze.m", &hatze_m},
+                                    {"hatze.rho_c", &hatze_rho_c}, {"hatze.l_rho", &hatze_l_rho},
+                                    {"hatze.nu", &hatze_nu}, {"hatze.a_min", &hatze_a_min}, {"pis", &pis},
+                                    {"srm", &srm}, {"dmp", &dmp}, {"ssm", &ssm}, {"cer", &cer}})
+    check_size(name, field->size(), n);
+  for (const auto& [name, curves] :
+       {std::pair<const char*, const std::vector<std::shared_ptr<const Curve>>*>{"svs", &svs}, {"svr", &svr},
+        {"sfr", &sfr}, {"ssp", &ssp}})
+    check_size(name, static_cast<Eigen::Index>(curves->size()), n);
+  check_size("rate_r17", static_cast<Eigen::Index>(rate_r17.size()), n);
   check_each("l_opt", l_opt, is_finite_positive, kFinitePositive);
   check_each("area", area, is_finite_positive, kFinitePositive);
   check_each("kp", kp, is_finite_nonnegative, kFiniteNonnegative);

@@ -85,6 +85,11 @@ int main() {
                     CalciumIntegrator::exact);
   });
 
+  // A hand-assembled MuscleSet with a short array is rejected, not read past its end.
+  MuscleSet broken = ms;
+  broken.kp = Eigen::ArrayXd::Zero(0);
+  expect_throws("short kp array", [&] { Controller rejected(broken, zero); });
+
   std::printf("ephc %s C++ core tests: %d failed\n", EPHC_VERSION_STRING, failures);
   return failures == 0 ? 0 : 1;
 }
