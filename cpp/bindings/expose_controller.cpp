@@ -24,8 +24,8 @@ py::array view(const py::object& self, int k) {
   return py::array_t<double>(r.n, r.field(k), self);
 }
 
-// A schedule value: a number, a Curve (same for all muscles), or a sequence
-// of n numbers and Curves.
+// A schedule value: a number or a Curve (the same for all muscles), or a
+// sequence of n numbers and Curves.
 std::vector<ScheduleEntry> to_schedule(const py::handle& value, Eigen::Index n, const char* name) {
   auto entry = [name](const py::handle& item, Eigen::Index i) -> ScheduleEntry {
     if (py::isinstance<Curve>(item)) return {0.0, item.cast<std::shared_ptr<Curve>>()};
@@ -37,12 +37,9 @@ std::vector<ScheduleEntry> to_schedule(const py::handle& value, Eigen::Index n, 
                            py::type::of(item).attr("__name__").cast<std::string>());
     }
   };
-  if (py::isinstance<Curve>(value) || py::isinstance<py::float_>(value) || py::isinstance<py::int_>(value))
-    return std::vector<ScheduleEntry>(static_cast<std::size_t>(n), entry(value, -1));
-  if (py::isinstance<py::array>(value) && py::array(py::reinterpret_borrow<py::array>(value)).ndim() == 0)
-    return std::vector<ScheduleEntry>(static_cast<std::size_t>(n), entry(value, -1));
-  if (!py::isinstance<py::sequence>(value) && !py::isinstance<py::array>(value))
-    throw py::type_error(std::string(name) + " must be a number, an ephc.Curve or a sequence of n_muscles of them");
+  const bool per_muscle_values = (py::isinstance<py::sequence>(value) && !py::isinstance<py::str>(value)) ||
+                                 (py::isinstance<py::array>(value) && value.cast<py::array>().ndim() > 0);
+  if (!per_muscle_values) return std::vector<ScheduleEntry>(static_cast<std::size_t>(n), entry(value, -1));
   std::vector<ScheduleEntry> entries;
   Eigen::Index i = 0;
   for (const py::handle item : value) entries.push_back(entry(item, i++));

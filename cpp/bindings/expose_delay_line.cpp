@@ -1,7 +1,6 @@
 #include <pybind11/eigen.h>
 
 #include "ephc/delay_line.h"
-#include "ephc/error.h"
 #include "expose.h"
 
 namespace ephc::bindings {
@@ -25,8 +24,6 @@ slots : int
           [](Line& line, double t, const Eigen::ArrayXd& x) {
             Eigen::ArrayXd delayed(line.channels());
             if (!line.initialized()) {
-              check_size("x", x.size(), line.channels());
-              for (Eigen::Index i = 0; i < x.size(); ++i) check_value("x", x[i], is_finite, kFinite);
               line.initialize(t, x);
               delayed = x;
             } else {

@@ -47,7 +47,7 @@ void Controller::check_inputs(double t, double t_before, const double* length,
     return step_index >= 0 ? std::string(what) + " at step " + std::to_string(step_index) : std::string(what);
   };
   if (!std::isfinite(t)) throw_out_of_range(name("t"), -1, t, kFinite);
-  if ((initialized_ || step_index > 0) && !(t > t_before)) {
+  if ((initialized() || step_index > 0) && !(t > t_before)) {
     char previous[64];
     std::snprintf(previous, sizeof previous, "%.17g", t_before);
     throw_out_of_range(name("t"), -1, t,
@@ -66,7 +66,7 @@ void Controller::step(double t, const Eigen::Ref<const Eigen::ArrayXd>& length,
                       const Eigen::Ref<const Eigen::ArrayXd>& velocity, const StepOutputs& out) {
   check_size("length", length.size(), size());
   check_size("velocity", velocity.size(), size());
-  check_inputs(t, time_, length.data(), velocity.data(), -1);
+  check_inputs(t, time(), length.data(), velocity.data(), -1);
   advance(t, length.data(), velocity.data(), out);
 }
 
@@ -83,7 +83,7 @@ void Controller::run(const Eigen::Ref<const Eigen::ArrayXd>& times,
                          ") and (" + std::to_string(velocities.rows()) + ", " +
                          std::to_string(velocities.cols()) + ")");
   for (Eigen::Index k = 0; k < steps; ++k)
-    check_inputs(times[k], k == 0 ? time_ : times[k - 1], lengths.row(k).data(),
+    check_inputs(times[k], k == 0 ? time() : times[k - 1], lengths.row(k).data(),
                  velocities.row(k).data(), k);
   const auto n = static_cast<std::ptrdiff_t>(size());
   for (Eigen::Index k = 0; k < steps; ++k) {
@@ -97,8 +97,8 @@ void Controller::run(const Eigen::Ref<const Eigen::ArrayXd>& times,
 void Controller::advance(double t, const double* length, const double* velocity,
                          const StepOutputs& out) {
   const Eigen::Index n = size();
-  const bool first = !initialized_;
-  const double dt = t - time_;
+  const bool first = !initialized();
+  const double dt = t - time();
   // 2. record (t, l, v) and read l(t - delta), v(t - delta) into delayed_ (a
   // separate pass: fusing it into the loop below measured slower).
   if (first) {
@@ -108,7 +108,7 @@ void Controller::advance(double t, const double* length, const double* velocity,
     }
     delay_.initialize(t, delayed_);
   } else {
-    const double elapsed = t - delay_.start_time(), elapsed_last = time_ - delay_.start_time();
+    const double elapsed = t - delay_.start_time(), elapsed_last = time() - delay_.start_time();
     for (Eigen::Index i = 0; i < n; ++i) {
       const double sample[2] = {length[i], velocity[i]};
       delay_.push_channel(i, elapsed, elapsed_last, sample, delayed_.data() + 2 * i);
@@ -146,8 +146,6 @@ void Controller::advance(double t, const double* length, const double* velocity,
     out.force[i] = ms.area[i] * sigma;
   }
   delay_.commit(t);
-  time_ = t;
-  initialized_ = true;
   ++step_count_;
 }
 

@@ -19,9 +19,15 @@ DelayLine<Signals>::DelayLine(const Eigen::Ref<const Eigen::ArrayXd>& delay, int
 }
 
 template <int Signals>
+void DelayLine<Signals>::check_samples(const Eigen::Ref<const Eigen::ArrayXd>& x) const {
+  check_size("x", x.size(), channels() * Signals);
+  for (Eigen::Index i = 0; i < x.size(); ++i) check_value("x", x[i], is_finite, kFinite);
+}
+
+template <int Signals>
 void DelayLine<Signals>::initialize(double t0, const Eigen::Ref<const Eigen::ArrayXd>& x0) {
-  check_size("x0", x0.size(), channels() * Signals);
-  check_value("t0", t0, is_finite, kFinite);
+  check_samples(x0);
+  check_value("t", t0, is_finite, kFinite);
   for (Eigen::Index k = 0; k < x0.size(); ++k) values_.segment(k * ring_, ring_).setConstant(x0[k]);
   last_value_ = x0;
   newest_.setZero();
@@ -32,12 +38,11 @@ void DelayLine<Signals>::initialize(double t0, const Eigen::Ref<const Eigen::Arr
 
 template <int Signals>
 void DelayLine<Signals>::push(double t, const Eigen::Ref<const Eigen::ArrayXd>& x, Eigen::Ref<Eigen::ArrayXd> delayed) {
-  check_size("x", x.size(), channels() * Signals);
+  check_samples(x);
   check_size("delayed", delayed.size(), channels() * Signals);
   if (!initialized_) throw InputError("t", -1, "push() before initialize()");
   if (!(std::isfinite(t) && t > t_last_))
     throw_out_of_range("t", -1, t, "finite and > the last sample's time " + std::to_string(t_last_));
-  for (Eigen::Index i = 0; i < x.size(); ++i) check_value("x", x[i], is_finite, kFinite);
   const double elapsed = t - t0_, elapsed_last = t_last_ - t0_;
   for (Eigen::Index i = 0; i < channels(); ++i)
     push_channel(i, elapsed, elapsed_last, x.data() + i * Signals, delayed.data() + i * Signals);

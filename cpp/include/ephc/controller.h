@@ -24,7 +24,8 @@ struct StepOutputs {
 };
 
 /// An immutable MuscleSet plus the mutable state of one run (calcium,
-/// stimulation, delay lines) and the user's schedules. step() allocates nothing.
+/// stimulation, the delay line of length and velocity) and the user's
+/// schedules. The delay line also holds the run's clock (t0, last time). step() allocates nothing.
 class Controller {
  public:
   /// calcium_init: gamma(0) per muscle in [0, 1], shape (n,), used unless
@@ -56,15 +57,15 @@ class Controller {
 
   const MuscleSet& muscles() const noexcept { return muscles_; }
   Eigen::Index size() const noexcept { return muscles_.size(); }
-  bool initialized() const noexcept { return initialized_; }
-  double time() const noexcept { return time_; }          ///< time of the last step
+  bool initialized() const noexcept { return delay_.initialized(); }
+  double time() const noexcept { return delay_.last_time(); }  ///< time of the last step (0 before)
   long step_count() const noexcept { return step_count_; }  ///< steps taken so far
   const Eigen::ArrayXd& calcium() const noexcept { return calcium_; }
   const Eigen::ArrayXd& stimulation() const noexcept { return stimulation_; }
   const Eigen::ArrayXd& feedback_on() const noexcept { return feedback_on_; }
   const Schedule& target_length() const noexcept { return target_; }
   const Schedule& open_loop() const noexcept { return open_loop_; }
-  /// Bytes of per-muscle run state (calcium, stimulation, two delay lines).
+  /// Bytes of per-muscle run state (calcium, stimulation, the delay line, delayed values).
   std::size_t state_bytes_per_muscle() const;
 
  private:
@@ -83,8 +84,6 @@ class Controller {
   Eigen::ArrayXd calcium_, stimulation_;
   DelayLine<2> delay_;          // length and velocity, signals 0 and 1
   Eigen::ArrayXd delayed_;   // l(t - delta), v(t - delta) interleaved, (2 n,)
-  double time_ = 0.0;
-  bool initialized_ = false;
   long step_count_ = 0;
 };
 

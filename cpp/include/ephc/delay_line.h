@@ -21,7 +21,7 @@ class DelayLine {
   DelayLine(const Eigen::Ref<const Eigen::ArrayXd>& delay, int slots);
 
   /// First sample at t0: every grid value of channel i, signal s becomes
-  /// x0[i * S + s]; x0 shape (n * S,).
+  /// x0[i * S + s]; x0 shape (n * S,), finite.
   void initialize(double t0, const Eigen::Ref<const Eigen::ArrayXd>& x0);
 
   /// Records the sample (t, x) of every channel and returns x(t - delay) in
@@ -92,6 +92,8 @@ class DelayLine {
   }
 
  private:
+  void check_samples(const Eigen::Ref<const Eigen::ArrayXd>& x) const;  // size n * S, finite
+
   Eigen::ArrayXd delay_;       // per channel [time]
   Eigen::ArrayXd grid_rate_;   // K / delay [1/time], 0 for no delay
   std::int64_t ring_;          // K + 1
