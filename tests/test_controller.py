@@ -168,3 +168,13 @@ def test_state_memory_is_linear_in_the_delay_slots():
              for k in (8, 16, 32)]
     per_slot = 2 * 8  # two signals (length, velocity) x one double
     assert sizes[1] - sizes[0] == 8 * per_slot and sizes[2] - sizes[1] == 16 * per_slot
+
+
+def test_schedule_values_accept_numpy_scalars_and_arrays():
+    ctrl = ephc.Controller([0.1, 0.2], 1e-4, ephc.Mat156(1e6, 5.0))
+    for value, expected in [(np.float64(0.2), [0.2, 0.2]), (np.int64(0), [0.0, 0.0]),
+                            (np.array(0.3), [0.3, 0.3]), (np.array([0.1, 0.4]), [0.1, 0.4]), ((0.5, 0.6), [0.5, 0.6])]:
+        ctrl.set_open_loop(value)
+        np.testing.assert_array_equal(ctrl.open_loop_at(0.0), expected)
+    with pytest.raises(TypeError, match="open_loop must be a number or an ephc.Curve, got str"):
+        ctrl.set_open_loop("0.1")

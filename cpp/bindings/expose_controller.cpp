@@ -37,8 +37,9 @@ std::vector<ScheduleEntry> to_schedule(const py::handle& value, Eigen::Index n, 
                            py::type::of(item).attr("__name__").cast<std::string>());
     }
   };
-  const bool per_muscle_values = (py::isinstance<py::sequence>(value) && !py::isinstance<py::str>(value)) ||
-                                 (py::isinstance<py::array>(value) && value.cast<py::array>().ndim() > 0);
+  const bool per_muscle_values = py::isinstance<py::array>(value)
+                                     ? value.cast<py::array>().ndim() > 0  // a 0-d array is one number
+                                     : py::isinstance<py::sequence>(value) && !py::isinstance<py::str>(value);
   if (!per_muscle_values) return std::vector<ScheduleEntry>(static_cast<std::size_t>(n), entry(value, -1));
   std::vector<ScheduleEntry> entries;
   Eigen::Index i = 0;
