@@ -233,6 +233,24 @@ def test_local_cluster_of_two_workers_runs_every_trial_and_records_failures(tmp_
     assert study.best.params == {"kp": 6.0, "co_contraction": 0.05, "kd": 0.3}
 
 
+@pytest.mark.slow  # starts a LocalCluster of one worker process (~4 s)
+def test_local_cluster_workers_run_without_the_dashboard_profiler_and_fast_ticks():
+    """The LocalCluster a study makes hands its lean settings (no profiler sampling the running trial, slow
+    health ticks) to its worker processes, and leaves this process's Dask configuration as it was."""
+    import dask
+    from ephc.study import engine
+
+    before = {key: dask.config.get(key) for key in engine.LOCAL_CLUSTER_CONFIG}
+    assert before["distributed.worker.profile.enabled"] is True  # Dask's default: the setting is not a no-op
+    connection = engine.connect(workers=1)
+    try:
+        seen = connection.client.run(lambda: {key: dask.config.get(key) for key in engine.LOCAL_CLUSTER_CONFIG})
+    finally:
+        connection.close()
+    assert list(seen.values()) == [engine.LOCAL_CLUSTER_CONFIG]
+    assert {key: dask.config.get(key) for key in engine.LOCAL_CLUSTER_CONFIG} == before
+
+
 def test_study_on_a_running_scheduler_uses_its_workers_and_batches(cluster, tmp_path):
     storage = str(tmp_path / "remote.study")
     study = Study(storage, scenario="elbow-flexion", params={"kp": (3.0, 8.0)}, fixed=SHORT, sampler="sobol", seed=4)

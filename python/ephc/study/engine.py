@@ -48,6 +48,16 @@ DESIGNS = ("grid", "sobol", "halton", "lhs")
 SAMPLERS = OPTUNA_SAMPLERS + DESIGNS + ("qmc",)
 #: Batching: a Dask task gets enough trials to run for this long [s] (auto batch; at most MAX_BATCH).
 TASK_SECONDS, MAX_BATCH = 0.2, 32
+#: Dask settings of the LocalCluster a study makes: no statistical profiler sampling the running trial
+#: every 10 ms (it feeds only the dashboard, which a study does not start), and the event loops'
+#: health tick and system monitor at 1 s and 5 s instead of 20 ms and 0.5 s. Idle, these cost a
+#: worker process and its nanny ~50 ms of CPU per second, and on a machine with as many workers as
+#: cores every such millisecond is taken from a trial (docs/study.md, "Throughput").
+LOCAL_CLUSTER_CONFIG = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+}
 
 
 def need_extra():
@@ -320,13 +330,17 @@ def connect(workers=None, scheduler=None, timeout=10.0):
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
         raise ValueError(f"workers = {workers!r} is out of range: must be an integer >= 1")
     if scheduler is None:
-        cluster = LocalCluster(
-            n_workers=workers or os.cpu_count() or 1,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=None,
-            silence_logs=logging.CRITICAL,  # a trial's error is its outcome; shutdown noise is not news
-        )
+        import dask
+
+        # The nannies hand this configuration to their worker processes.
+        with dask.config.set(LOCAL_CLUSTER_CONFIG):
+            cluster = LocalCluster(
+                n_workers=workers or os.cpu_count() or 1,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+                silence_logs=logging.CRITICAL,  # a trial's error is its outcome; shutdown noise is not news
+            )
         return Connection(Client(cluster), cluster, None)
     try:
         client = Client(scheduler, timeout=f"{timeout}s")
