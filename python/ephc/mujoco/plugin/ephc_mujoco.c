@@ -72,9 +72,13 @@ typedef struct instance {
   uint64_t committed_stamp;
   int tentative; /* a step at tentative_time, not yet committed */
   double tentative_time;
+  uint64_t tentative_digest;          /* digest of the tentative step's inputs (input_digest) */
+  double last_time;                   /* the controller's clock, as ephc_time and ephc_step_count say: */
+  int stepped;                        /* last_time is its last step's (it has stepped) */
   int warned;                         /* a runtime warning was issued (once per instance and data) */
   double *length, *velocity, *target; /* n: inputs of the tentative step */
-  double *scratch_length, *scratch_velocity, *scratch_target;
+  /* n: the inputs gathered by this compute call; swapped with the three above when they make a step */
+  double *next_length, *next_velocity, *next_target;
   double* outputs; /* OUTPUTS n: of the tentative or last step */
 } instance;
 
@@ -410,19 +414,17 @@ static uint64_t bits(double x) {
   return w;
 }
 
-/* The stamp of the state after a step: the previous stamp, the step's time, inputs and stimulation
- * (which carries the targets). The state after a step is a function of the state before and of
- * these, so equal stamps mean equal states (up to 64-bit hash collisions). Sums of products with
- * odd constants keep it at a multiply per value. */
-static uint64_t next_stamp(uint64_t stamp, double t, int n, const double* length, const double* velocity,
-                           const double* stimulation) {
-  uint64_t sum = 0, k = 0x9E3779B97F4A7C15ull | 1u;
-  int i;
-  const uint64_t step = 0xD1B54A32D192ED02ull; /* even: k stays odd */
-  for (i = 0; i < n; ++i, k += step) sum += bits(length[i]) * k;
-  for (i = 0; i < n; ++i, k += step) sum += bits(velocity[i]) * k;
-  for (i = 0; i < n; ++i, k += step) sum += bits(stimulation[i]) * k;
-  return mix(mix(stamp, bits(t)), sum);
+/* The digest of a step's inputs is a sum of their bit patterns times distinct odd constants (one
+ * multiply per value; a change of any one value always changes it), taken while gathering them. */
+#define DIGEST_START (0x9E3779B97F4A7C15ull | 1u)
+#define DIGEST_STEP 0xD1B54A32D192ED02ull /* even: the constants stay odd */
+
+/* The stamp of the state after a step: the previous stamp, the step's time and its inputs' digest
+ * (lengths, velocities and, with target = "ctrl", the targets; the model file's targets and
+ * schedules are the instance's own). The state after a step is a function of the state before
+ * and of these, so equal stamps mean equal states (up to 64-bit hash collisions). */
+static uint64_t next_stamp(uint64_t stamp, double t, uint64_t input_digest) {
+  return mix(mix(stamp, bits(t)), input_digest);
 }
 
 /* The stamp of a plugin state; *valid 0 for words that are not two exact 32-bit halves. */
@@ -492,9 +494,9 @@ static void free_instance(instance* in) {
   free(in->length);
   free(in->velocity);
   free(in->target);
-  free(in->scratch_length);
-  free(in->scratch_velocity);
-  free(in->scratch_target);
+  free(in->next_length);
+  free(in->next_velocity);
+  free(in->next_target);
   free(in->outputs);
   free(in);
 }
@@ -531,12 +533,12 @@ static int init(const mjModel* m, mjData* d, int id) {
   in->length = (double*)allocate(n, sizeof(double));
   in->velocity = (double*)allocate(n, sizeof(double));
   in->target = (double*)allocate(n, sizeof(double));
-  in->scratch_length = (double*)allocate(n, sizeof(double));
-  in->scratch_velocity = (double*)allocate(n, sizeof(double));
-  in->scratch_target = (double*)allocate(n, sizeof(double));
+  in->next_length = (double*)allocate(n, sizeof(double));
+  in->next_velocity = (double*)allocate(n, sizeof(double));
+  in->next_target = (double*)allocate(n, sizeof(double));
   in->outputs = (double*)allocate(OUTPUTS * n, sizeof(double));
-  if (!in->initial || !in->length || !in->velocity || !in->target || !in->scratch_length || !in->scratch_velocity ||
-      !in->scratch_target || !in->outputs) {
+  if (!in->initial || !in->length || !in->velocity || !in->target || !in->next_length || !in->next_velocity ||
+      !in->next_target || !in->outputs) {
     free_instance(in);
     mju_error(PLUGIN_NAME ": out of memory");
     return -1;
@@ -547,6 +549,8 @@ static int init(const mjModel* m, mjData* d, int id) {
   ephc_mirror_store(in->controller, in->initial + HEADER_WORDS + OUTPUTS * n, in->mirror_size);
   in->synced = 1; /* a fresh controller is the initial state */
   in->committed_stamp = initial_stamp(in->s.n);
+  in->last_time = 0.0;
+  in->stepped = 0;
   d->plugin_data[id] = (uintptr_t)in;
   return 0;
 }
@@ -579,27 +583,53 @@ static void warn_once(instance* in, const char* message) {
   mju_warning("%s", message);
 }
 
-static void write_forces(const mjModel* m, mjData* d, const instance* in) {
+static void write_forces(mjData* d, const instance* in) {
+  const int n = in->s.n;
+  const int* actuator = in->s.actuator;
+  const double* force = in->outputs + 4 * (size_t)n;
+  mjtNum* actuator_force = d->actuator_force;
   int k;
-  const double* force = in->outputs + 4 * (size_t)in->s.n;
-  (void)m;
-  for (k = 0; k < in->s.n; ++k) d->actuator_force[in->s.actuator[k]] = -force[k]; /* tension pulls */
+  for (k = 0; k < n; ++k) actuator_force[actuator[k]] = -force[k]; /* tension pulls */
 }
 
-/* The muscles' inputs at d's current state into length, velocity, target. */
-static void gather(const mjModel* m, const mjData* d, const instance* in, double* length, double* velocity,
-                   double* target) {
+/* The muscles' inputs at d's current state into in's next_length, next_velocity and (target =
+ * "ctrl") next_target; returns their digest (see next_stamp). */
+static uint64_t gather(const mjModel* m, const mjData* d, instance* in) {
+  const int n = in->s.n;
+  const int* actuator = in->s.actuator;
+  const double* offset = in->s.offset;
+  const mjtNum* actuator_length = d->actuator_length;
+  const mjtNum* actuator_velocity = d->actuator_velocity;
+  double* length = in->next_length;
+  double* velocity = in->next_velocity;
+  uint64_t sum = 0, key = DIGEST_START;
   int k;
-  for (k = 0; k < in->s.n; ++k) {
-    const int a = in->s.actuator[k];
-    length[k] = d->actuator_length[a] - in->s.offset[k];
-    velocity[k] = d->actuator_velocity[a];
-    if (in->s.target_ctrl) {
+  for (k = 0; k < n; ++k) {
+    const int a = actuator[k];
+    const double l = actuator_length[a] - offset[k], v = actuator_velocity[a];
+    length[k] = l;
+    velocity[k] = v;
+    sum += bits(l) * key;
+    sum += bits(v) * (key + DIGEST_STEP);
+    key += 2 * DIGEST_STEP;
+  }
+  if (in->s.target_ctrl) {
+    double* target = in->next_target;
+    for (k = 0; k < n; ++k, key += DIGEST_STEP) {
+      const int a = actuator[k];
       double u = d->ctrl[a];
       if (m->actuator_ctrllimited[a]) u = mju_clip(u, m->actuator_ctrlrange[2 * a], m->actuator_ctrlrange[2 * a + 1]);
       target[k] = in->s.target0[k] + u;
+      sum += bits(target[k]) * key;
     }
   }
+  return sum;
+}
+
+static void swap(double** a, double** b) {
+  double* t = *a;
+  *a = *b;
+  *b = t;
 }
 
 static int same(const double* a, const double* b, int n) { return memcmp(a, b, (size_t)n * sizeof *a) == 0; }
@@ -621,8 +651,12 @@ static int load_committed(const mjModel* m, mjData* d, int id, instance* in) {
   memcpy(in->outputs, state + HEADER_WORDS, OUTPUTS * n * sizeof *in->outputs);
   {
     int valid;
+    int64_t steps = 0;
     in->committed_stamp = read_stamp(state, &valid);
     in->synced = valid;
+    ephc_time(in->controller, &in->last_time);
+    ephc_step_count(in->controller, &steps);
+    in->stepped = steps > 0;
   }
   in->tentative = 0;
   return 0;
@@ -631,70 +665,69 @@ static int load_committed(const mjModel* m, mjData* d, int id, instance* in) {
 static void step(const mjModel* m, mjData* d, int id, instance* in) {
   const int n = in->s.n;
   const mjtNum* state = state_of(m, d, id);
-  double t_last = 0.0;
-  int64_t steps = 0;
   double* out = in->outputs;
-  gather(m, d, in, in->scratch_length, in->scratch_velocity, in->scratch_target);
+  uint64_t digest;
   if (!holds_committed(state, in)) {
     discard_tentative(in);
     if (load_committed(m, d, id, in) != 0) {
-      write_forces(m, d, in);
+      write_forces(d, in);
       return;
     }
   }
+  if (in->tentative && d->time > in->tentative_time) { /* an RK4 stage (or a later forward before the step) */
+    write_forces(d, in);                               /* holds the step's forces; its inputs are not needed */
+    return;
+  }
+  digest = gather(m, d, in);
   if (in->tentative) {
-    if (d->time > in->tentative_time) { /* an RK4 stage (or a later forward before the step): hold */
-      write_forces(m, d, in);
-      return;
-    }
-    if (d->time == in->tentative_time && same(in->scratch_length, in->length, n) &&
-        same(in->scratch_velocity, in->velocity, n) &&
-        (!in->s.target_ctrl || same(in->scratch_target, in->target, n))) {
-      write_forces(m, d, in); /* mj_forward again with the same inputs: the same step */
+    if (d->time == in->tentative_time && digest == in->tentative_digest && same(in->next_length, in->length, n) &&
+        same(in->next_velocity, in->velocity, n) && (!in->s.target_ctrl || same(in->next_target, in->target, n))) {
+      write_forces(d, in); /* mj_forward again with the same inputs: the same step */
       return;
     }
     discard_tentative(in);
     if (load_committed(m, d, id, in) != 0) { /* other inputs or an earlier time: from the committed state */
-      write_forces(m, d, in);
+      write_forces(d, in);
       return;
     }
   }
-  ephc_time(in->controller, &t_last);
-  ephc_step_count(in->controller, &steps);
-  if (steps > 0 && !(d->time > t_last)) {
+  if (in->stepped && !(d->time > in->last_time)) {
     char message[MESSAGE_SIZE];
     snprintf(message, sizeof message,
              PLUGIN_NAME
              " instance %s: time %.17g is not after the controller's last step at %.17g (time moved back "
              "without the plugin state: restore it with mj_setState including mjSTATE_PLUGIN, or "
              "mj_resetData); forces held at the last values",
-             in->s.name, d->time, t_last);
+             in->s.name, d->time, in->last_time);
     warn_once(in, message);
-    write_forces(m, d, in);
+    write_forces(d, in);
     return;
   }
-  if (in->s.target_ctrl && ephc_set_target_length(in->controller, in->scratch_target, NULL, NULL, 0) != EPHC_OK) {
+  if (in->s.target_ctrl && ephc_set_target_length(in->controller, in->next_target, NULL, NULL, 0) != EPHC_OK) {
     char message[MESSAGE_SIZE];
     controller_error(m, &in->s, "target from ctrl", message);
     warn_once(in, message);
-    write_forces(m, d, in);
+    write_forces(d, in);
     return;
   }
-  if (ephc_step(in->controller, d->time, in->scratch_length, in->scratch_velocity, out, out + n, out + 2 * n,
-                out + 3 * n, out + 4 * n) != EPHC_OK) {
+  if (ephc_step(in->controller, d->time, in->next_length, in->next_velocity, out, out + n, out + 2 * n, out + 3 * n,
+                out + 4 * n) != EPHC_OK) {
     char message[MESSAGE_SIZE];
     controller_error(m, &in->s, "step", message);
     strncat(message, "; forces held at the last values", sizeof message - strlen(message) - 1);
     warn_once(in, message);
-    write_forces(m, d, in);
+    write_forces(d, in);
     return;
   }
-  memcpy(in->length, in->scratch_length, (size_t)n * sizeof(double));
-  memcpy(in->velocity, in->scratch_velocity, (size_t)n * sizeof(double));
-  if (in->s.target_ctrl) memcpy(in->target, in->scratch_target, (size_t)n * sizeof(double));
+  swap(&in->length, &in->next_length); /* the step's inputs, for a later mj_forward's comparison */
+  swap(&in->velocity, &in->next_velocity);
+  swap(&in->target, &in->next_target);
   in->tentative = 1;
   in->tentative_time = d->time;
-  write_forces(m, d, in);
+  in->tentative_digest = digest;
+  in->last_time = d->time;
+  in->stepped = 1;
+  write_forces(d, in);
 }
 
 static void compute(const mjModel* m, mjData* d, int id, int capability) {
@@ -718,7 +751,7 @@ static void advance(const mjModel* m, mjData* d, int id) {
     return;
   }
   memcpy(state + HEADER_WORDS, in->outputs, OUTPUTS * n * sizeof *state);
-  stamp = next_stamp(in->committed_stamp, in->tentative_time, in->s.n, in->length, in->velocity, in->outputs);
+  stamp = next_stamp(in->committed_stamp, in->tentative_time, in->tentative_digest);
   write_stamp(state, stamp);
   in->committed_stamp = stamp;
   in->tentative = 0;
