@@ -1022,13 +1022,16 @@ def scenarios_suite(context):
 # (h) the ephc.muscles MuJoCo plugin (docs/mujoco.md)
 # ----------------------------------------------------------------------------
 PLUGIN_MAX_N = 3700  # the plugin state of 37,000 muscles is 21 MB per MjData; the ratios are settled by then
+PLUGIN_ROUNDS = 15  # at least: interleaved rounds per size, for a median that is stable at N = 37
+PLUGIN_NOOP = "ephc.bench.noop"  # the driver's no-op actuator plugin (what MuJoCo charges for any plugin)
 
 
-def mujoco_plugin_xml(n, kind, model_file=None):
+def mujoco_plugin_xml(n, kind, model_file=None, plugin="ephc.muscles"):
     """MJCF of n actuators on min(n, 37) sprung slide joints at the runner's step (0.1 ms): kind
-    "plugin" (ephc.muscles actuators of one instance, muscle length = joint position + 0.1 m),
-    "muscle" (MuJoCo's <muscle>, as the mujoco suite) or "motor" (plain motors: the transmission
-    without an actuator law, what the plugin's cost is measured against)."""
+    "plugin" (actuators of one instance of the plugin named `plugin`: ephc.muscles, muscle length =
+    joint position + 0.1 m, or the bench driver's no-op and timed copies, which read the same
+    config), "muscle" (MuJoCo's <muscle>, as the mujoco suite) or "motor" (plain motors: the
+    transmission with the simplest law)."""
     joints = min(n, 37)
     per_joint = -(-n // joints)
     bodies = "".join(
@@ -1038,12 +1041,12 @@ def mujoco_plugin_xml(n, kind, model_file=None):
     )
     if kind == "plugin":
         extension = (
-            '<extension><plugin plugin="ephc.muscles"><instance name="ephc">'
+            f'<extension><plugin plugin="{plugin}"><instance name="ephc">'
             f'<config key="model" value="{model_file}"/><config key="length_offset" value="-0.1"/>'
             "</instance></plugin></extension>"
         )
         actuators = "".join(
-            f'<plugin name="m{i}" plugin="ephc.muscles" instance="ephc" joint="j{i % joints}"/>' for i in range(n)
+            f'<plugin name="m{i}" plugin="{plugin}" instance="ephc" joint="j{i % joints}"/>' for i in range(n)
         )
     else:
         extension = ""
@@ -1059,91 +1062,128 @@ def mujoco_plugin_xml(n, kind, model_file=None):
     )
 
 
-def _step_seconds(mujoco, model, data, steps, clock):
-    start = clock()
-    mujoco.mj_step(model, data, nstep=steps)
-    return clock() - start
+#: The bench driver's models, in its argument order: (name, kind, plugin).
+_PLUGIN_MODELS = [
+    ("motor", "motor", None),
+    ("noop", "plugin", PLUGIN_NOOP),
+    ("plugin", "plugin", "ephc.muscles"),
+    ("muscle", "muscle", None),
+    ("noop_timed", "plugin", PLUGIN_NOOP + ".timed"),
+    ("plugin_timed", "plugin", "ephc.muscles.timed"),
+]
+
+
+def _differences(rounds, minuend, subtrahend):
+    """Per-round differences of two columns of the driver's rounds [ns per muscle-step], floored
+    at 1e-3 ns (the report needs times > 0), and how many were not above 0."""
+    values = [r[minuend] - r[subtrahend] for r in rounds]
+    return [max(v, 1e-3) for v in values], sum(v <= 0 for v in values)
+
+
+def _plugin_rounds(exe, library, steps, rounds, paths):
+    """The driver's rounds: one dict per round, column name -> ns per actuator-step."""
+    done = subprocess.run([exe, library, str(steps), str(rounds), *paths], capture_output=True, text=True)
+    if done.returncode != 0:
+        raise SuiteSkipped(f"the MuJoCo plugin bench driver failed: {done.stderr.strip()}")
+    table = []
+    for line in done.stdout.splitlines():
+        words = line.split()
+        if words[:1] == ["round"]:
+            table.append({words[i]: float(words[i + 1]) for i in range(1, len(words) - 1, 2)})
+    return table
 
 
 @register(
     "mujoco_plugin",
-    "ephc.muscles MuJoCo plugin: its cost in mj_step per muscle-step, next to ephc_step through the C ABI "
-    "and MuJoCo's <muscle> on the same joints",
+    "ephc.muscles MuJoCo plugin (ephc/bench/drivers/bench_mujoco_plugin.c): its callbacks' cost and its cost in "
+    "mj_step per muscle-step, next to ephc_step through the C ABI and MuJoCo's <muscle> on the same joints",
     order=45,
 )
 def mujoco_plugin_suite(context):
     import tempfile
 
     try:
-        import mujoco
+        import mujoco  # noqa: F401 - the plugin and the driver are built against it
 
         from .. import Controller, Mat156
         from .. import mujoco as ephc_mujoco
+        from ..mujoco._build import mujoco_paths
     except ImportError:
         raise SuiteSkipped("mujoco is not installed (pip install 'ephc[mujoco]')") from None
     try:
-        ephc_mujoco.register()
+        library = ephc_mujoco.plugin_library()
+        version, include, mujoco_library = mujoco_paths()
     except ephc_mujoco.PluginBuildError as error:
         raise SuiteSkipped(f"the plugin could not be built: {error}") from None
-    context.info["mujoco"] = mujoco.__version__
+    context.info["mujoco"] = version
     sizes = [n for n in context.sizes if n <= PLUGIN_MAX_N]
     if not sizes:
         raise SuiteSkipped(f"every size is above {PLUGIN_MAX_N} muscles")
+    cc, driver = _c_driver(context, "bench_mujoco_plugin.c")
     cabi = {m.n: m for m in c_api_suite(dataclasses.replace(context, sizes=sizes))}  # in the same run
+    rounds = max(context.repeat, PLUGIN_ROUNDS)
     results = []
     with tempfile.TemporaryDirectory() as tmp:
+        exe = os.path.join(tmp, "bench_mujoco_plugin")
+        command = [cc, "-std=c99", "-O2", driver, "-isystem", include, mujoco_library]
+        command += [f"-Wl,-rpath,{os.path.dirname(mujoco_library)}", "-o", exe]
+        built = subprocess.run(command, capture_output=True, text=True)
+        if built.returncode != 0:
+            raise SuiteSkipped(f"the MuJoCo plugin bench driver did not compile: {built.stderr.strip()}")
         for n in sizes:
             model_file = os.path.join(tmp, f"muscles_{n}.toml")
             controller = _make(Controller, Mat156(1e6, 5.0), np.full(n, 0.1))
             ephc_mujoco.write_model_file(controller, [f"m{i}" for i in range(n)], model_file)
-            models = {k: mujoco.MjModel.from_xml_string(mujoco_plugin_xml(n, k)) for k in ("motor", "muscle")}
-            models["plugin"] = ephc_mujoco.load_model(mujoco_plugin_xml(n, "plugin", model_file))
-            datas = {kind: mujoco.MjData(model) for kind, model in models.items()}
-            for data in datas.values():
-                data.ctrl[:] = 0.5  # the muscles' excitation, the motors' force [N]
-
-            def plugin_minus_motors(calls, models=models, datas=datas):
-                """mj_step of the plugin model minus the motor model's, interleaved."""
-                plugin = _step_seconds(mujoco, models["plugin"], datas["plugin"], calls, context.clock)
-                motors = _step_seconds(mujoco, models["motor"], datas["motor"], calls, context.clock)
-                plugin_minus_motors.seconds = (plugin - motors) / calls
-
-            plugin = _measure_mujoco(
-                context, "step", "ephc.muscles plugin in mj_step (minus motors)", n, plugin_minus_motors, 0.0, ""
-            )
-            if not np.any(datas["plugin"].actuator_force != 0.0):
-                raise SuiteSkipped("the plugin's forces stayed 0: the benchmark model is degenerate")
-
-            def muscle_actuation(calls, model=models["muscle"], data=datas["muscle"], n=n):
-                muscle_actuation.seconds = _actuation_seconds(mujoco, model, data, calls, np.full((64, n), 0.5))
-
-            previous = mujoco.get_mjcb_time()
-            mujoco.set_mjcb_time(context.clock)  # MuJoCo's timers, for the actuation stage alone
-            try:
-                muscle = _measure_mujoco(
-                    context,
-                    "muscle_actuation",
-                    "MuJoCo <muscle> actuation (same joints, 0.1 ms)",
-                    n,
-                    muscle_actuation,
-                    0.0,
-                    "",
-                )
-            finally:
-                mujoco.set_mjcb_time(previous)
-            step = dataclasses.replace(
-                cabi[n], suite="mujoco_plugin", name="cabi_step", label="C ABI ephc_step() (same run)"
-            )
-            ratio_step = plugin.stats()["median"] / step.stats()["median"]
-            ratio_muscle = plugin.stats()["median"] / muscle.stats()["median"]
-            plugin.note = (
-                f"mj_step of N plugin actuators minus N motors, interleaved: {ratio_step:.2f}x ephc_step through "
-                f"the C ABI and {ratio_muscle:.1f}x MuJoCo's <muscle> actuation in this run"
-            )
-            for result in (plugin, muscle):
-                result.suite = "mujoco_plugin"
-            results += [plugin, step, muscle]
-            context.progress(
-                f"  mujoco_plugin N = {n}: {ratio_step:.2f}x ephc_step, {ratio_muscle:.1f}x <muscle> actuation"
-            )
+            paths = []
+            for name, kind, plugin in _PLUGIN_MODELS:
+                paths.append(os.path.join(tmp, f"{name}_{n}.xml"))
+                pathlib.Path(paths[-1]).write_text(mujoco_plugin_xml(n, kind, model_file, plugin))
+            # about min_time per model and round (mj_step costs ~0.4 us per actuator at N = 37)
+            steps = max(10, int(context.min_time / (400e-9 * max(n, 37))))
+            table = _plugin_rounds(exe, library, steps, rounds, paths)
+            results += _plugin_results(context, n, steps, rounds, table, cabi[n])
     return results
+
+
+def _plugin_results(context, n, steps, rounds, table, cabi):
+    """The suite's results at one size from the driver's rounds (docs/benchmarks.md lists them)."""
+    own, _ = _differences(table, "plugin_callbacks", "noop_callbacks")
+    in_step, unresolved_step = _differences(table, "plugin", "noop")
+    law, unresolved_law = _differences(table, "muscle", "noop")
+    charge = statistics.median(r["noop"] - r["motor"] for r in table)
+    timer = statistics.median(r["noop_callbacks"] for r in table)
+    plugin = Measurement("mujoco_plugin", "step", "ephc.muscles plugin: its compute and advance calls", n, own, steps)
+    whole = Measurement(
+        "mujoco_plugin", "in_mj_step", "ephc.muscles plugin in mj_step (minus a no-op plugin)", n, in_step, steps
+    )
+    muscle = Measurement(
+        "mujoco_plugin", "muscle_actuation", "MuJoCo <muscle> in mj_step (minus a no-op plugin)", n, law, steps
+    )
+    step = dataclasses.replace(cabi, suite="mujoco_plugin", name="cabi_step", label="C ABI ephc_step() (same run)")
+    ratio_step = plugin.stats()["median"] / step.stats()["median"]
+    ratio_whole = whole.stats()["median"] / step.stats()["median"]
+    ratio_muscle = whole.stats()["median"] / muscle.stats()["median"]
+    plugin.note = (
+        f"the plugin's callbacks timed around each call, minus a no-op plugin's (the timer, {timer:.2f} ns): "
+        f"{ratio_step:.2f}x ephc_step through the C ABI in this run; median of {rounds} interleaved rounds"
+    )
+    whole.note = (
+        f"mj_step of N plugin actuators minus N actuators of a no-op plugin (the transmission and MuJoCo's "
+        f"plugin calls), per interleaved round: {ratio_whole:.2f}x ephc_step through the C ABI and "
+        f"{ratio_muscle:.2f}x MuJoCo's <muscle> in this run; the no-op plugin minus N plain motors: {charge:.1f} ns"
+    )
+    for result, unresolved in ((whole, unresolved_step), (muscle, unresolved_law)):
+        if unresolved:
+            result.note += (
+                f"{'; ' if result.note else ''}not resolved in {unresolved} of {rounds} rounds (difference "
+                "<= 0, floored: the machine's load moves mj_step by more)"
+            )
+    for result in (plugin, whole, muscle):
+        context.progress(
+            f"  mujoco_plugin {result.name:18s} N = {n:<6d} {result.stats()['median']:10.1f} ns/muscle-step"
+        )
+    context.progress(
+        f"  mujoco_plugin N = {n}: callbacks {ratio_step:.2f}x ephc_step; in mj_step {ratio_whole:.2f}x ephc_step "
+        f"and {ratio_muscle:.2f}x <muscle>; the no-op plugin minus motors {charge:.1f} ns"
+    )
+    return [plugin, whole, step, muscle]

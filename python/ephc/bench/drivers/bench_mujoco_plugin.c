@@ -1,0 +1,205 @@
+/* Times the ephc.muscles MuJoCo plugin (docs/mujoco.md, "Performance") as a C host runs it.
+ *
+ * Usage: bench_mujoco_plugin PLUGIN_LIBRARY STEPS ROUNDS MOTOR NOOP PLUGIN MUSCLE NOOP_TIMED PLUGIN_TIMED
+ * (six MJCF files)
+ *
+ * The four models have the same N actuators on the same joints: plain motors (the transmission
+ * alone), a no-op actuator plugin (what MuJoCo itself charges for an actuator plugin instance:
+ * its compute and advance calls, the plugin actuators' handling), ephc.muscles, and MuJoCo's
+ * <muscle>. The driver registers the no-op plugin ("ephc.bench.noop") and a timed copy of each
+ * plugin ("<name>.timed": the same callbacks, each call timed with CLOCK_MONOTONIC), so the
+ * plugin's own cost is read around its callbacks, apart from MuJoCo's pipeline, whose time
+ * moves by more than that cost on a loaded machine.
+ *
+ * Every round steps each model STEPS times, interleaved (motor, noop, plugin, muscle, then the
+ * timed noop and plugin models: the noop and plugin models with plugin="<name>.timed"), timed
+ * with the thread's CPU clock; it prints one line per round:
+ *   round motor <ns> noop <ns> plugin <ns> muscle <ns> noop_callbacks <ns> plugin_callbacks <ns>
+ * in ns per actuator-step: whole mj_step times of the four models, then the timed models'
+ * callback time (the no-op's is the timer's and the call's own cost). C99 and POSIX. */
+#define _POSIX_C_SOURCE 199309L
+#include <stdio.h>
+#include <stdlib.h>
+#include <time.h>
+
+#include <mujoco/mujoco.h>
+
+#define NOOP_NAME "ephc.bench.noop"
+
+static double cpu_seconds(void) {
+  struct timespec ts;
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+static double wall_seconds(void) {
+  struct timespec ts;
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+/* ------------------------------------------------------------------ the no-op plugin */
+
+/* The config keys of ephc.muscles, so the no-op reads the same model XML. */
+static const char* const kNoopAttributes[] = {"model", "target", "length_offset", "kp", "kd", "delay"};
+
+static int noop_nstate(const mjModel* m, int instance) {
+  (void)m;
+  (void)instance;
+  return 0;
+}
+static int noop_init(const mjModel* m, mjData* d, int instance) {
+  (void)m;
+  (void)d;
+  (void)instance;
+  return 0;
+}
+static void noop_reset(const mjModel* m, mjtNum* state, void* data, int instance) {
+  (void)m;
+  (void)state;
+  (void)data;
+  (void)instance;
+}
+static void noop_compute(const mjModel* m, mjData* d, int instance, int capability) {
+  (void)m;
+  (void)d;
+  (void)instance;
+  (void)capability;
+}
+static void noop_advance(const mjModel* m, mjData* d, int instance) {
+  (void)m;
+  (void)d;
+  (void)instance;
+}
+
+static void register_noop(void) {
+  mjpPlugin plugin;
+  mjp_defaultPlugin(&plugin);
+  plugin.name = NOOP_NAME;
+  plugin.capabilityflags |= mjPLUGIN_ACTUATOR;
+  plugin.nattribute = (int)(sizeof kNoopAttributes / sizeof kNoopAttributes[0]);
+  plugin.attributes = kNoopAttributes;
+  plugin.nstate = noop_nstate;
+  plugin.init = noop_init;
+  plugin.reset = noop_reset;
+  plugin.compute = noop_compute;
+  plugin.advance = noop_advance;
+  mjp_registerPlugin(&plugin);
+}
+
+/* ------------------------------------------------------------------ timed copies */
+
+/* Two timed copies at most (the no-op and ephc.muscles); MuJoCo's callbacks carry no user
+ * pointer, so each copy has its own wrappers. */
+typedef struct timed {
+  mjpPlugin inner;
+  char name[64];
+  double seconds; /* in compute and advance since the last read */
+} timed;
+
+static timed timed_plugins[2];
+
+#define TIMED_WRAPPERS(k)                                                               \
+  static void compute_##k(const mjModel* m, mjData* d, int instance, int capability) {  \
+    const double start = wall_seconds();                                                \
+    timed_plugins[k].inner.compute(m, d, instance, capability);                         \
+    timed_plugins[k].seconds += wall_seconds() - start;                                 \
+  }                                                                                     \
+  static void advance_##k(const mjModel* m, mjData* d, int instance) {                  \
+    const double start = wall_seconds();                                                \
+    if (timed_plugins[k].inner.advance) timed_plugins[k].inner.advance(m, d, instance); \
+    timed_plugins[k].seconds += wall_seconds() - start;                                 \
+  }
+TIMED_WRAPPERS(0)
+TIMED_WRAPPERS(1)
+
+/* Registers "<name>.timed", the plugin name with its compute and advance timed; 0 or -1. */
+static int register_timed(int k, const char* name) {
+  int slot = -1;
+  const mjpPlugin* inner = mjp_getPlugin(name, &slot);
+  mjpPlugin plugin;
+  if (!inner) {
+    fprintf(stderr, "bench_mujoco_plugin: no plugin named %s is registered\n", name);
+    return -1;
+  }
+  timed_plugins[k].inner = *inner;
+  snprintf(timed_plugins[k].name, sizeof timed_plugins[k].name, "%s.timed", name);
+  plugin = *inner;
+  plugin.name = timed_plugins[k].name;
+  plugin.compute = k == 0 ? compute_0 : compute_1;
+  plugin.advance = k == 0 ? advance_0 : advance_1;
+  mjp_registerPlugin(&plugin);
+  return 0;
+}
+
+/* ------------------------------------------------------------------ models */
+
+static mjModel* load(const char* path) {
+  char error[1000] = "";
+  mjModel* m = mj_loadXML(path, NULL, error, sizeof error);
+  if (!m) fprintf(stderr, "bench_mujoco_plugin: %s: %s\n", path, error);
+  return m;
+}
+
+/* Thread CPU seconds of steps mj_step calls. */
+static double run(const mjModel* m, mjData* d, long steps) {
+  const double start = cpu_seconds();
+  long s;
+  for (s = 0; s < steps; ++s) mj_step(m, d);
+  return cpu_seconds() - start;
+}
+
+enum { MOTOR, NOOP, PLUGIN, MUSCLE, NOOP_TIMED, PLUGIN_TIMED, MODELS };
+
+int main(int argc, char** argv) {
+  const char* names[MODELS] = {"motor", "noop", "plugin", "muscle", "noop_timed", "plugin_timed"};
+  mjModel* m[MODELS];
+  mjData* d[MODELS];
+  long steps;
+  int rounds, i, r, k, nu;
+  if (argc != 4 + MODELS) {
+    fprintf(stderr,
+            "usage: bench_mujoco_plugin PLUGIN_LIBRARY STEPS ROUNDS MOTOR NOOP PLUGIN MUSCLE NOOP_TIMED "
+            "PLUGIN_TIMED\n");
+    return 2;
+  }
+  steps = atol(argv[2]);
+  rounds = atoi(argv[3]);
+  mj_loadPluginLibrary(argv[1]);
+  register_noop();
+  if (register_timed(0, NOOP_NAME) != 0 || register_timed(1, "ephc.muscles") != 0) return 1;
+  for (k = 0; k < MODELS; ++k)
+    if (!(m[k] = load(argv[4 + k]))) return 1;
+  nu = (int)m[MOTOR]->nu; /* mjtSize or int, by MuJoCo version */
+  for (k = 0; k < MODELS; ++k) {
+    if ((int)m[k]->nu != nu) {
+      fprintf(stderr, "bench_mujoco_plugin: model %s has %d actuators, motor has %d\n", names[k], (int)m[k]->nu, nu);
+      return 1;
+    }
+    d[k] = mj_makeData(m[k]);
+    for (i = 0; i < nu; ++i) d[k]->ctrl[i] = 0.5; /* the muscles' excitation, the motors' force [N] */
+  }
+  for (r = -1; r < rounds; ++r) { /* r = -1: warm-up */
+    double seconds[MODELS], callbacks[2];
+    for (k = 0; k < 2; ++k) timed_plugins[k].seconds = 0.0;
+    for (k = 0; k < MODELS; ++k) seconds[k] = run(m[k], d[k], steps);
+    for (k = 0; k < 2; ++k) callbacks[k] = timed_plugins[k].seconds;
+    if (r < 0) continue;
+    printf("round");
+    for (k = 0; k < NOOP_TIMED; ++k) printf(" %s %.4f", names[k], 1e9 * seconds[k] / ((double)steps * nu));
+    printf(" noop_callbacks %.4f plugin_callbacks %.4f\n", 1e9 * callbacks[0] / ((double)steps * nu),
+           1e9 * callbacks[1] / ((double)steps * nu));
+  }
+  /* the plugin really pulled (a degenerate model would time nothing) */
+  for (i = 0; i < nu; ++i)
+    if (d[PLUGIN]->actuator_force[i] != 0.0) break;
+  if (i == nu) {
+    fprintf(stderr, "bench_mujoco_plugin: the plugin's forces stayed 0\n");
+    return 3;
+  }
+  for (k = 0; k < MODELS; ++k) {
+    mj_deleteData(d[k]);
+    mj_deleteModel(m[k]);
+  }
+  return 0;
+}
