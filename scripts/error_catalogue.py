@@ -7,8 +7,10 @@
 Sources read: the C++ core and bindings (``InputError``, ``throw_out_of_range``,
 ``check_value`` / ``check_each``, ``reject`` of a state load, ``py::type_error`` /
 ``py::value_error``, ``throw_error``), the C ABI's status codes (ephc.h), the
-Python package (``raise ...Error(...)`` with a literal message) and the exported
-user-subroutine file's error codes. A message is its string literals with every
+Python package (``raise ...Error(...)`` with a literal message), the MuJoCo
+plugin's C sources (python/ephc/mujoco/plugin: the compile errors and runtime
+warnings it gives MuJoCo, its model-file and TOML readers' messages) and the
+exported user-subroutine file's error codes. A message is its string literals with every
 computed part shown as ``…``. tests/test_errors_catalogue.py fails when a message
 in the sources has no row in docs/errors.md (run this script with --write, then
 check the cause and fix it gives).
@@ -231,6 +233,65 @@ def python_errors():
     return rows
 
 
+PLUGIN_SOURCES = ROOT / "python" / "ephc" / "mujoco" / "plugin"
+C_FORMAT = re.compile(r"%[-+ #0]*(?:\d+|\*)?(?:\.(?:\d+|\*))?(?:hh|h|ll|l|z|j|t|L)?[diouxXeEfgGcsp]")
+#: The plugin's message sites: (file, call, index of the format argument, kind, prefix the call adds).
+PLUGIN_SITES = [
+    ("ephc_mujoco.c", "snprintf", 2, "MuJoCo model compile error (Python: ValueError)", ""),
+    ("ephc_mujoco.c", "mju_error", 0, "MuJoCo model compile error (Python: ValueError)", ""),
+    ("ephc_mujoco.c", "mju_warning", 0, "MuJoCo warning (mju_warning)", ""),
+    ("model_file.c", "fail", 2, "MuJoCo model compile error: config model", "…: "),
+    ("toml_reader.c", "fail", 1, "MuJoCo model compile error: config model", "…: line …: "),
+]
+
+
+def _c_format_message(argument, plugin_name):
+    """The text of a C format argument (adjacent literals and PLUGIN_NAME) with each conversion as …."""
+    pieces, position = [], 0
+    argument = argument.replace("PLUGIN_NAME", f'"{plugin_name}"')
+    for m in LITERAL_CPP.finditer(argument):
+        if argument[position : m.start()].strip():
+            return None  # a computed format (a variable), not a literal one
+        text = m.group(1).encode().decode("unicode_escape")
+        for k, part in enumerate(C_FORMAT.split(text.replace("%%", "\0"))):
+            if k:
+                pieces.append(None)
+            pieces.append(part.replace("\0", "%"))
+        position = m.end()
+    if argument[position:].strip() or not pieces:
+        return None
+    return _join(pieces)
+
+
+def plugin_errors():
+    """The MuJoCo plugin's messages: compile errors (snprintf into its error buffer, mju_error), the
+    runtime warnings (snprintf into a message for warn_once, mju_warning) and its readers' fail()."""
+    plugin_name = re.search(r'#define PLUGIN_NAME "([^"]+)"', (PLUGIN_SOURCES / "ephc_mujoco.c").read_text()).group(1)
+    rows = []
+    for name, call, index, kind, prefix in PLUGIN_SITES:
+        path = PLUGIN_SOURCES / name
+        text = re.sub(r"/\*.*?\*/", "", path.read_text(), flags=re.S)
+        for m in re.finditer(rf"(?<![\w.]){call}\(", text):
+            if re.search(r"(void|static)\s+$", text[max(0, m.start() - 20) : m.start()]):
+                continue  # the definition
+            parts = _top_level_split(_call_text(text, m.end() - 1))
+            if len(parts) <= index:
+                continue
+            row_kind = kind
+            if call == "snprintf":
+                target = parts[0].strip()
+                if target == "message":
+                    row_kind = "MuJoCo warning (mju_warning, once per MjData)"
+                elif target != "error":
+                    continue  # a name or a key being formatted, not a message
+            message = _c_format_message(parts[index], plugin_name)
+            if message and message.strip("… ") and message != "…":
+                rows.append(
+                    dict(source=str(path.relative_to(ROOT)), kind=row_kind, parameter="", message=prefix + message)
+                )
+    return rows
+
+
 def c_status_codes():
     header = (ROOT / "cpp" / "include" / "ephc" / "ephc.h").read_text()
     return [
@@ -250,7 +311,7 @@ def user_subroutine_codes():
 def catalogue():
     """Distinct (kind, message) rows with their sources."""
     merged = {}
-    for row in cpp_errors() + python_errors():
+    for row in cpp_errors() + python_errors() + plugin_errors():
         key = (row["kind"], row["message"])
         merged.setdefault(key, dict(row, sources=set()))["sources"].add(row["source"])
     return sorted(merged.values(), key=lambda r: (r["sources"] != set(), sorted(r["sources"])[0], r["message"]))
@@ -259,6 +320,24 @@ def catalogue():
 #: Cause and fix by message pattern (first match wins); the message itself names the
 #: parameter, the muscle index and the allowed range (docs/decisions.md#input-checks).
 CAUSES = [
+    # the ephc.muscles MuJoCo plugin (docs/mujoco.md, "Errors")
+    (
+        r"^ephc\.muscles.*(forces held|cannot write the plugin state)",
+        "at run time the plugin met a step it cannot take (time moved back without the plugin state, a "
+        "plugin state that is not this instance's, a rejected input); it warns once and holds the forces",
+        "restore time with its plugin state (mj_setState with mjSTATE_PLUGIN, or mj_resetData); give valid inputs",
+    ),
+    (
+        r"^ephc\.muscles.*(built for MuJoCo|plugin state values)",
+        "the plugin library or the compiled model does not match what is loaded (another MuJoCo version, a "
+        "model file changed after the model was compiled)",
+        "let ephc.mujoco.plugin_library() rebuild the plugin; recompile the model",
+    ),
+    (
+        r"^ephc\.muscles|^…: line …: ",
+        "the MJCF's ephc.muscles instance, its config or its model file has the named problem",
+        'fix the named actuator, config key or model-file field (docs/mujoco.md "Errors", docs/model_file.md)',
+    ),
     # ephc.multibody stacked queries and the benchmark runner's scenarios suite
     (
         r"must have the same number of rows|\(n_samples",
