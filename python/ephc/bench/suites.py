@@ -1120,7 +1120,6 @@ def mujoco_plugin_suite(context):
     if not sizes:
         raise SuiteSkipped(f"every size is above {PLUGIN_MAX_N} muscles")
     cc, driver = _c_driver(context, "bench_mujoco_plugin.c")
-    cabi = {m.n: m for m in c_api_suite(dataclasses.replace(context, sizes=sizes))}  # in the same run
     rounds = max(context.repeat, PLUGIN_ROUNDS)
     results = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -1140,8 +1139,13 @@ def mujoco_plugin_suite(context):
                 pathlib.Path(paths[-1]).write_text(mujoco_plugin_xml(n, kind, model_file, plugin))
             # about min_time per model and round (mj_step costs ~0.4 us per actuator at N = 37)
             steps = max(10, int(context.min_time / (400e-9 * max(n, 37))))
+            # ephc_step through the C ABI just before and just after the plugin (the load of a shared
+            # machine drifts within a run): its samples are both runs'
+            at_n = dataclasses.replace(context, sizes=[n])
+            before = c_api_suite(at_n)[0]
             table = _plugin_rounds(exe, library, steps, rounds, paths)
-            results += _plugin_results(context, n, steps, rounds, table, cabi[n])
+            cabi = dataclasses.replace(before, samples=before.samples + c_api_suite(at_n)[0].samples)
+            results += _plugin_results(context, n, steps, rounds, table, cabi)
     return results
 
 
@@ -1159,7 +1163,13 @@ def _plugin_results(context, n, steps, rounds, table, cabi):
     muscle = Measurement(
         "mujoco_plugin", "muscle_actuation", "MuJoCo <muscle> in mj_step (minus a no-op plugin)", n, law, steps
     )
-    step = dataclasses.replace(cabi, suite="mujoco_plugin", name="cabi_step", label="C ABI ephc_step() (same run)")
+    step = dataclasses.replace(
+        cabi,
+        suite="mujoco_plugin",
+        name="cabi_step",
+        label="C ABI ephc_step() (same run)",
+        note=f"{cabi.note}; run just before and just after the plugin at this N",
+    )
     ratio_step = plugin.stats()["median"] / step.stats()["median"]
     ratio_whole = whole.stats()["median"] / step.stats()["median"]
     ratio_muscle = whole.stats()["median"] / muscle.stats()["median"]

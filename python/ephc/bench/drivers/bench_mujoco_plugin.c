@@ -9,14 +9,17 @@
  * <muscle>. The driver registers the no-op plugin ("ephc.bench.noop") and a timed copy of each
  * plugin ("<name>.timed": the same callbacks, each call timed with CLOCK_MONOTONIC), so the
  * plugin's own cost is read around its callbacks, apart from MuJoCo's pipeline, whose time
- * moves by more than that cost on a loaded machine.
+ * moves by more than that cost on a loaded machine. A round's callback time is the median over
+ * its steps of each step's callback time: a step whose thread was preempted inside a callback
+ * (a wall clock counts that) is an outlier the median leaves out. (The thread's CPU clock would
+ * not count it, but it costs microseconds per read on some virtual machines.)
  *
  * Every round steps each model STEPS times, interleaved (motor, noop, plugin, muscle, then the
  * timed noop and plugin models: the noop and plugin models with plugin="<name>.timed"), timed
  * with the thread's CPU clock; it prints one line per round:
  *   round motor <ns> noop <ns> plugin <ns> muscle <ns> noop_callbacks <ns> plugin_callbacks <ns>
  * in ns per actuator-step: whole mj_step times of the four models, then the timed models'
- * callback time (the no-op's is the timer's and the call's own cost). C99 and POSIX. */
+ * callback time per step (the no-op's is the timer's and the call's own cost). C99 and POSIX. */
 #define _POSIX_C_SOURCE 199309L
 #include <stdio.h>
 #include <stdlib.h>
@@ -94,7 +97,7 @@ static void register_noop(void) {
 typedef struct timed {
   mjpPlugin inner;
   char name[64];
-  double seconds; /* in compute and advance since the last read */
+  double seconds; /* in compute and advance since it was last set to 0 */
 } timed;
 
 static timed timed_plugins[2];
@@ -141,6 +144,23 @@ static mjModel* load(const char* path) {
   return m;
 }
 
+static int compare_doubles(const void* a, const void* b) {
+  const double x = *(const double*)a, y = *(const double*)b;
+  return (x > y) - (x < y);
+}
+
+/* The median over steps mj_step calls of the timed plugin k's callback seconds in each. */
+static double run_timed(const mjModel* m, mjData* d, long steps, int k, double* per_step) {
+  long s;
+  for (s = 0; s < steps; ++s) {
+    timed_plugins[k].seconds = 0.0;
+    mj_step(m, d);
+    per_step[s] = timed_plugins[k].seconds;
+  }
+  qsort(per_step, (size_t)steps, sizeof *per_step, compare_doubles);
+  return steps % 2 ? per_step[steps / 2] : 0.5 * (per_step[steps / 2 - 1] + per_step[steps / 2]);
+}
+
 /* Thread CPU seconds of steps mj_step calls. */
 static double run(const mjModel* m, mjData* d, long steps) {
   const double start = cpu_seconds();
@@ -157,6 +177,7 @@ int main(int argc, char** argv) {
   mjData* d[MODELS];
   long steps;
   int rounds, i, r, k, nu;
+  double* per_step;
   if (argc != 4 + MODELS) {
     fprintf(stderr,
             "usage: bench_mujoco_plugin PLUGIN_LIBRARY STEPS ROUNDS MOTOR NOOP PLUGIN MUSCLE NOOP_TIMED "
@@ -165,6 +186,10 @@ int main(int argc, char** argv) {
   }
   steps = atol(argv[2]);
   rounds = atoi(argv[3]);
+  if (steps < 1 || rounds < 1 || !(per_step = (double*)malloc(sizeof(double) * (size_t)steps))) {
+    fprintf(stderr, "bench_mujoco_plugin: STEPS and ROUNDS must be >= 1\n");
+    return 2;
+  }
   mj_loadPluginLibrary(argv[1]);
   register_noop();
   if (register_timed(0, NOOP_NAME) != 0 || register_timed(1, "ephc.muscles") != 0) return 1;
@@ -180,15 +205,13 @@ int main(int argc, char** argv) {
     for (i = 0; i < nu; ++i) d[k]->ctrl[i] = 0.5; /* the muscles' excitation, the motors' force [N] */
   }
   for (r = -1; r < rounds; ++r) { /* r = -1: warm-up */
-    double seconds[MODELS], callbacks[2];
-    for (k = 0; k < 2; ++k) timed_plugins[k].seconds = 0.0;
-    for (k = 0; k < MODELS; ++k) seconds[k] = run(m[k], d[k], steps);
-    for (k = 0; k < 2; ++k) callbacks[k] = timed_plugins[k].seconds;
+    double seconds[NOOP_TIMED], callbacks[2];
+    for (k = 0; k < NOOP_TIMED; ++k) seconds[k] = run(m[k], d[k], steps);
+    for (k = 0; k < 2; ++k) callbacks[k] = run_timed(m[NOOP_TIMED + k], d[NOOP_TIMED + k], steps, k, per_step);
     if (r < 0) continue;
     printf("round");
     for (k = 0; k < NOOP_TIMED; ++k) printf(" %s %.4f", names[k], 1e9 * seconds[k] / ((double)steps * nu));
-    printf(" noop_callbacks %.4f plugin_callbacks %.4f\n", 1e9 * callbacks[0] / ((double)steps * nu),
-           1e9 * callbacks[1] / ((double)steps * nu));
+    printf(" noop_callbacks %.4f plugin_callbacks %.4f\n", 1e9 * callbacks[0] / nu, 1e9 * callbacks[1] / nu);
   }
   /* the plugin really pulled (a degenerate model would time nothing) */
   for (i = 0; i < nu; ++i)
@@ -201,5 +224,6 @@ int main(int argc, char** argv) {
     mj_deleteData(d[k]);
     mj_deleteModel(m[k]);
   }
+  free(per_step);
   return 0;
 }
