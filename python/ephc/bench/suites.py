@@ -1028,9 +1028,9 @@ PLUGIN_NOOP = "ephc.bench.noop"  # the driver's no-op actuator plugin (what MuJo
 
 def mujoco_plugin_xml(n, kind, model_file=None, plugin="ephc.muscles"):
     """MJCF of n actuators on min(n, 37) sprung slide joints at the runner's step (0.1 ms): kind
-    "plugin" (actuators of one instance of the plugin named `plugin`: ephc.muscles, muscle length =
-    joint position + 0.1 m, or the bench driver's no-op and timed copies, which read the same
-    config), "muscle" (MuJoCo's <muscle>, as the mujoco suite) or "motor" (plain motors: the
+    "plugin" (actuators of one instance of the plugin named `plugin`: ephc.muscles with the
+    model file, muscle length = joint position + 0.1 m, or its timed copy; without a model file
+    no config, for the bench driver's no-op plugin), "muscle" (MuJoCo's <muscle>, as the mujoco suite) or "motor" (plain motors: the
     transmission with the simplest law)."""
     joints = min(n, 37)
     per_joint = -(-n // joints)
@@ -1040,10 +1040,13 @@ def mujoco_plugin_xml(n, kind, model_file=None, plugin="ephc.muscles"):
         for i in range(joints)
     )
     if kind == "plugin":
-        extension = (
-            f'<extension><plugin plugin="{plugin}"><instance name="ephc">'
+        config = (
             f'<config key="model" value="{model_file}"/><config key="length_offset" value="-0.1"/>'
-            "</instance></plugin></extension>"
+            if model_file
+            else ""
+        )
+        extension = (
+            f'<extension><plugin plugin="{plugin}"><instance name="ephc">{config}</instance></plugin></extension>'
         )
         actuators = "".join(
             f'<plugin name="m{i}" plugin="{plugin}" instance="ephc" joint="j{i % joints}"/>' for i in range(n)
@@ -1136,7 +1139,8 @@ def mujoco_plugin_suite(context):
             paths = []
             for name, kind, plugin in _PLUGIN_MODELS:
                 paths.append(os.path.join(tmp, f"{name}_{n}.xml"))
-                pathlib.Path(paths[-1]).write_text(mujoco_plugin_xml(n, kind, model_file, plugin))
+                config = None if plugin and plugin.startswith(PLUGIN_NOOP) else model_file
+                pathlib.Path(paths[-1]).write_text(mujoco_plugin_xml(n, kind, config, plugin))
             # about min_time per model and round (mj_step costs ~0.4 us per actuator at N = 37)
             steps = max(10, int(context.min_time / (400e-9 * max(n, 37))))
             # ephc_step through the C ABI just before and just after the plugin (the load of a shared

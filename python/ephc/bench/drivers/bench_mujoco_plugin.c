@@ -43,9 +43,6 @@ static double wall_seconds(void) {
 
 /* ------------------------------------------------------------------ the no-op plugin */
 
-/* The config keys of ephc.muscles, so the no-op reads the same model XML. */
-static const char* const kNoopAttributes[] = {"model", "target", "length_offset", "kp", "kd", "delay"};
-
 static int noop_nstate(const mjModel* m, int instance) {
   (void)m;
   (void)instance;
@@ -80,8 +77,6 @@ static void register_noop(void) {
   mjp_defaultPlugin(&plugin);
   plugin.name = NOOP_NAME;
   plugin.capabilityflags |= mjPLUGIN_ACTUATOR;
-  plugin.nattribute = (int)(sizeof kNoopAttributes / sizeof kNoopAttributes[0]);
-  plugin.attributes = kNoopAttributes;
   plugin.nstate = noop_nstate;
   plugin.init = noop_init;
   plugin.reset = noop_reset;
