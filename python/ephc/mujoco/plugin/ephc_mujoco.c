@@ -72,9 +72,9 @@ typedef struct instance {
   uint64_t committed_stamp;
   int tentative; /* a step at tentative_time, not yet committed */
   double tentative_time;
-  uint64_t tentative_digest;          /* digest of the tentative step's inputs (input_digest) */
-  double last_time;                   /* the controller's clock, as ephc_time and ephc_step_count say: */
-  int stepped;                        /* last_time is its last step's (it has stepped) */
+  uint64_t tentative_digest;          /* digest of the tentative step's inputs (gather) */
+  double last_time;                   /* the controller's last step time (ephc_time), kept so a step asks nothing */
+  int stepped;                        /* the controller has stepped (ephc_step_count > 0) */
   int warned;                         /* a runtime warning was issued (once per instance and data) */
   double *length, *velocity, *target; /* n: inputs of the tentative step */
   /* n: the inputs gathered by this compute call; swapped with the three above when they make a step */
