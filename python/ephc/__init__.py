@@ -25,7 +25,7 @@ works after a bare ``import ephc``), so ``import ephc`` stays fast.
 
 import importlib
 
-from . import _core
+from . import _constructors, _core
 from ._core import (
     Curve,
     DelayLine,
@@ -40,6 +40,9 @@ from ._core import (
 )
 from .c_api import c_include_dir, c_library_path
 from .controller import BatchResult, Controller
+
+# pybind11's "incompatible constructor arguments" dump -> a TypeError naming the fields and units.
+_constructors.install()
 
 #: Package version; the same string is compiled into the C++ core from pyproject.toml.
 __version__ = _core.__version__
