@@ -158,6 +158,17 @@ class ArmModel:
     humerus_inertia: Tuple[float, float, float] = (0.024, 0.002, 0.024)
     notes: str = ""
 
+    def __repr__(self):
+        """Name, muscle counts and the key dimensions (each field is one attribute away)."""
+        n_flexors = int(np.count_nonzero(self.flexors))
+        low, high = np.degrees(self.angle_range)
+        return (
+            f"ArmModel(name={self.name!r}, n_muscles={self.n_muscles} ({n_flexors} flexors, "
+            f"{self.n_muscles - n_flexors} extensors), forearm_mass={self.forearm_mass:.4g} kg, "
+            f"elbow range {low:.4g}-{high:.4g} deg, initial {math.degrees(self.initial_angle):.4g} deg, "
+            f"kp={self.kp:.4g}, kd={self.kd:.4g} s, delay={self.delay:.4g} s, mode={self.mode!r})"
+        )
+
     # ----- derived data -------------------------------------------------
     @property
     def n_muscles(self):

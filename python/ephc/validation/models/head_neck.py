@@ -417,6 +417,15 @@ class HeadNeck:
     head_inertia: np.ndarray
     lumped_points: Dict[str, tuple] = field(default_factory=dict)
 
+    def __repr__(self):
+        """Counts, masses and indices (each field is one attribute away)."""
+        return (
+            f"HeadNeck(prefix={self.prefix!r}, n_muscles={self.table.n_muscles}, "
+            f"head_mass={self.head_mass:.4g} kg, neck_mass={self.neck_mass:.4g} kg, "
+            f"dofs lower {tuple(self.dofs['lower'])} upper {tuple(self.dofs['upper'])}, "
+            f"markers {sorted(self.markers)})"
+        )
+
     @property
     def dof_indices(self):
         """All six dof indices: lower (flexion, bending, rotation) then upper."""

@@ -87,6 +87,19 @@ class MuscleTable:
     tendon_slack_length: np.ndarray
     pennation: np.ndarray
 
+    def __repr__(self):
+        """The count, the first and last names and the ranges of forces and fibre lengths."""
+        n = self.n_muscles
+        if n == 0:
+            return "MuscleTable(n_muscles=0)"
+        names = ", ".join(map(repr, self.names)) if n <= 3 else f"{self.names[0]!r}, ..., {self.names[-1]!r}"
+        return (
+            f"MuscleTable(n_muscles={n}, names=[{names}], "
+            f"max_force {self.max_force.min():.4g}-{self.max_force.max():.4g} N "
+            f"(total {self.max_force.sum():.4g} N), "
+            f"l_opt {self.optimal_fiber_length.min():.4g}-{self.optimal_fiber_length.max():.4g} m)"
+        )
+
     def __post_init__(self):
         names = tuple(str(n) for n in self.names)
         n = len(names)

@@ -93,6 +93,17 @@ class Occupant:
             object.__setattr__(self, name, array)
         object.__setattr__(self, "materials", tuple(self.materials))
 
+    def __repr__(self):
+        """Counts, the build choices and the gains (each field is one attribute away)."""
+        n_torso = len(self.torso.muscles)
+        p = self.parameters
+        return (
+            f"Occupant(n_muscles={self.n_muscles} (torso {n_torso}, neck {self.n_muscles - n_torso}), "
+            f"head_neck={p.get('head_neck', '?')!r}, seat={p.get('seat', '?')!r}, belt={p.get('belt', '?')!r}, "
+            f"model={self.model!r}, kp={self.kp:.4g}, kd={self.kd:.4g} s, delay={self.delay:.4g} s, "
+            f"settled={self.settling is not None})"
+        )
+
     @property
     def n_muscles(self):
         return self.muscle_table.n_muscles

@@ -370,6 +370,16 @@ class TorsoModel:
     properties: Dict[str, object]
     joint_parameters: Dict[str, Dict[str, np.ndarray]] = field(default_factory=dict)
 
+    def __repr__(self):
+        """Bodies, counts and dof indices (each field is one attribute away)."""
+        mass = self.properties.get("body_mass")
+        return (
+            f"TorsoModel(bodies {self.pelvis!r}, {self.lumbar!r}, {self.thorax!r}, n_muscles={len(self.muscles)}, "
+            f"lumbar_dofs {tuple(int(i) for i in self.lumbar_dofs)}, "
+            f"thorax_dofs {tuple(int(i) for i in self.thorax_dofs)}"
+            + (f", body_mass={float(mass):.4g} kg)" if mass is not None else ")")
+        )
+
 
 # ---------------------------------------------------------------- passive joints
 #: Per intervertebral (IVD) segment rotational stiffness near neutral [N m/rad] (docs/occupant_model.md):
