@@ -1,6 +1,7 @@
 """Extract the MyoTorso muscle paths at the neutral posture into ephc package data.
 
-Reads /work/shared/data/occupant/lumbar_myotorso/torso (MyoHub/myo_sim, Apache-2.0),
+Reads a copy of MyoHub/myo_sim's torso/ folder (Apache-2.0; not shipped: SRC_DIR, default
+$EPHC_SHARED_DATA/occupant/lumbar_myotorso/torso),
 strips meshes and the missing head/scene includes, loads it with MuJoCo, and writes
 python/ephc/validation/data/occupant/lumbar_myotorso/myotorso_muscles.csv: per muscle its
 MuJoCo actuator parameters and per path point the MyoTorso body and the point's
@@ -28,7 +29,9 @@ import tempfile
 import numpy as np
 
 SRC = (
-    sys.argv[1] if len(sys.argv) > 1 and __name__ == "__main__" else "/work/shared/data/occupant/lumbar_myotorso/torso"
+    sys.argv[1]
+    if len(sys.argv) > 1 and __name__ == "__main__"
+    else os.path.join(os.environ.get("EPHC_SHARED_DATA", "/work/shared/data"), "occupant", "lumbar_myotorso", "torso")
 )
 OUT = (
     sys.argv[2]

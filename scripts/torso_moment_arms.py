@@ -5,7 +5,7 @@ axial_rotation, couplings included) at neutral: the shipped table, the shipped X
 
 Usage:
     python scripts/torso_moment_arms.py [--nearest]   table / XML / model (--nearest: vertebrae='nearest')
-    python scripts/torso_moment_arms.py --reproduce   (needs mujoco and shared/data) the attempts to
+    python scripts/torso_moment_arms.py --reproduce   (needs mujoco and MyoHub/myo_sim's torso/, see extract_myotorso.py) the attempts to
                                                       reproduce the shipped table from the shipped XML
 """
 

@@ -2,6 +2,7 @@
 the repository (and, with #anchor, an anchor of it), and every ``docs/<page>.md#<anchor>``
 cited in the code exists. Decisions are cited by anchor, never by a bare number."""
 
+import fnmatch
 import os
 import re
 import subprocess
@@ -89,4 +90,86 @@ def test_decisions_are_cited_by_anchor_not_number():
         for number, line in enumerate(_read(os.path.join(ROOT, source)).splitlines(), 1):
             if bare.search(line):
                 problems.append(f"{source}:{number}: {line.strip()[:100]}")
+    assert not problems, "\n".join(problems)
+
+
+#: A path-like word: optional ../ steps, folders, a name (globs allowed, e.g. docs/benchmarks.*).
+PATH_WORD = re.compile(r"(?<![\w/.:~$*-])((?:\.\./)*(?:[\w.+*-]+/)+[\w+*-][\w.+*-]*)(?![\w/(-])")
+#: Files of the project's working area, outside the repository: a doc that names them points at
+#: nothing a reader of the repository has (name the public source or a repository file instead).
+OUTSIDE = ("PAPER.md", "SPEC.md", "STYLE.md", "kistemaker_family_parameters.md", "ehtm_arm_parameters.md")
+#: docs/errors.md's "where" column names sources relative to these folders (scripts/error_catalogue.py).
+ERRORS_BASES = ("python/ephc", "cpp")
+
+
+def repository_index(tracked):
+    """(files, folders, top-level names) of the tracked paths."""
+    files, folders = set(tracked), set()
+    for path in tracked:
+        path = os.path.dirname(path)
+        while path and path not in folders:
+            folders.add(path)
+            path = os.path.dirname(path)
+    return files, folders, {p.split("/")[0] for p in tracked}
+
+
+def missing_repository_paths(source, text, index):
+    """(line, word) of each path in text that names a repository location that does not exist.
+
+    A path counts when it starts with ``../``, ``shared/`` or a top-level entry of the repository
+    (``docs/``, ``python/``, ...); it must then be a tracked file or folder (a glob: match one),
+    relative to the repository root or to the source's folder. A bare name in OUTSIDE never exists.
+    URLs are skipped. index: :func:`repository_index` of the tracked paths."""
+    files, folders, top = index
+    folder = os.path.dirname(source)
+    bases = ["", folder] + (list(ERRORS_BASES) if source == "docs/errors.md" else [])
+    text = re.sub(r"\w+://\S+", "", text)
+    problems = []
+
+    def exists(candidate):
+        if "*" in candidate:
+            return any(fnmatch.fnmatch(p, candidate) for p in files | folders)
+        return candidate in files or candidate in folders
+
+    for match in PATH_WORD.finditer(text):
+        word = match.group(1).rstrip(".")
+        first = word.split("/")[0]
+        if first not in top and first not in ("..", "shared"):
+            continue
+        if not any(exists(os.path.normpath(os.path.join(base, word))) for base in bases):
+            problems.append((text.count("\n", 0, match.start()) + 1, word))
+    for name in OUTSIDE:
+        for match in re.finditer(rf"(?<![\w/.-]){re.escape(name)}", text):
+            problems.append((text.count("\n", 0, match.start()) + 1, name))
+    return problems
+
+
+def test_the_path_check_finds_missing_files():
+    tracked = ["docs/equations.md", "python/ephc/validation/data/arm26/ATTRIBUTION.md", "README.md"]
+    text = (
+        "see docs/equations.md and ../python/ephc/validation/data/arm26/ATTRIBUTION.md,\n"
+        "docs/equations.*, https://example.org/docs/none.md, output out/arm.k\n"
+        "docs/missing.md and ../shared/data/README.md, the paper (PAPER.md)\n"
+    )
+    assert missing_repository_paths("docs/x.md", text, repository_index(tracked)) == [
+        (3, "docs/missing.md"),
+        (3, "../shared/data/README.md"),
+        (3, "PAPER.md"),
+    ]
+
+
+def test_docs_and_code_name_only_repository_files_that_exist():
+    tracked = _tracked()
+    sources = [
+        p
+        for p in tracked
+        if p == "README.md"
+        or (p.startswith("docs/") and p.endswith(".md"))
+        or (p.startswith("python/") and p.endswith((".py", ".md")))
+    ]
+    index = repository_index(tracked)
+    problems = []
+    for source in sources:
+        for line, word in missing_repository_paths(source, _read(os.path.join(ROOT, source)), index):
+            problems.append(f"{source}:{line}: names {word}, which is not in the repository")
     assert not problems, "\n".join(problems)

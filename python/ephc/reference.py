@@ -14,7 +14,8 @@ Sources (docs/equations.md, "Sources"):
 - Kistemaker D.A. et al. (2006) J. Neurophysiol. 95:2898-2912 (hybrid EP control).
 - Haeufle D.F.B. et al. (2014) J. Biomech. 47:1531-1536 (curve forms).
 - LS-DYNA Keyword User's Manual Vol. II, *MAT_MUSCLE (*MAT_156), R17 text.
-- The paper (PAPER.md): hybrid muscle controller for an active HBM, Eq. 1-5.
+- Martynenko O.V., Neininger F.T., Schmitt S. (2019) 26th ESV Conference, paper 19-000215 (the paper;
+  CITATION.cff): hybrid muscle controller for an active HBM, Eq. 1-5.
 """
 
 from __future__ import annotations

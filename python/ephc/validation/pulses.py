@@ -9,7 +9,7 @@ fictitious force -m a(t)"), so ``model.set_base_acceleration(*pulse.curves())``
 applies a pulse as it is.
 
 Shapes (sources: OM4IS, Kirschbichler et al. 2014, IRCOBI, as summarised in
-``shared/data/README.md`` and the paper: emergency braking 50 km/h to 0 with a
+docs/data.md#published-plausibility-ranges and the paper: emergency braking 50 km/h to 0 with a
 peak of 10 m/s^2; lane change at 50 km/h with a peak lateral acceleration of
 10 m/s^2 to both sides). The OM4IS time histories are not public; the ramp
 durations and the lane offset below are **assumptions** (labelled A1-A4 in

@@ -425,7 +425,7 @@ def _planar_point(anterior_offset, proximal_offset):
 #: ``fit_line_to_length_polynomial`` to the Kistemaker MEF length polynomial (docs/arm_model.md).
 BRACHIORADIALIS_ORIGIN_PLANAR = (0.0030, 0.0330)
 BRACHIORADIALIS_INSERTION_PLANAR = (-0.0200, -0.2500)
-#: Kistemaker et al. 2006 Table 4.3B (via MotorNet/Haeufle, kistemaker_family_parameters.md):
+#: Kistemaker et al. 2006 Table 4.3B (via MotorNet and Haeufle's macroscopic-muscle-model):
 #: l_MTU(theta) = a0 + a1 theta + a2 theta^2 (theta elbow flexion [rad]); moment arm = -(a1 + 2 a2 theta).
 KISTEMAKER_MEF_POLYNOMIAL = (0.2859, -0.014, -4.0e-3)
 #: Fit bounds: origin anterior [3 mm, 50 mm] (a flexor over the whole range), proximal [30, 300] mm;

@@ -86,7 +86,7 @@ __all__ = [
     "write_summary_tables",
 ]
 
-#: Published plausibility ranges (shared/data/README.md): medium-harsh braking in real traffic, forward
+#: Published plausibility ranges (docs/data.md#published-plausibility-ranges): medium-harsh braking in real traffic, forward
 #: motion, head 97 +/- 47 mm, chest 55 +/- 26 mm (IRCOBI database entry 08358). The T5 marker stands for
 #: the chest.
 PLAUSIBILITY = {"braking": {"head_x": (97.0 - 47.0, 97.0 + 47.0), "t5_x": (55.0 - 26.0, 55.0 + 26.0)}}
