@@ -177,6 +177,42 @@ def test_plots_and_summary_are_written(tmp_path, runs, occupant):
 
 
 @pytest.mark.slow
+def test_figures_draw_the_ranges_the_summary_checks(runs, occupant):
+    """Braking's head_x and t5_x figures draw S.PLAUSIBILITY's ranges (the ones summary_rows checks) as
+    bands with exactly those limits; channels and manoeuvres without a checked range draw none; the stick
+    figures of the lane change (lateral motion) have a front view, labelled without overlaps."""
+    import matplotlib.pyplot as plt
+
+    for name in ("braking", "lane_change"):
+        figures = S.manoeuvre_figures(runs[name], occupant)
+        try:
+            rows = S.summary_rows(runs[name])
+            for channel in S.CHANNELS:
+                ax = figures[f"{name}_{channel}.png"].axes[0]
+                checked = S.PLAUSIBILITY.get(name, {}).get(channel)
+                assert (f"{channel}_plausible" in rows[0]) == (checked is not None)
+                if checked is None:
+                    assert len(ax.patches) == 0
+                    continue
+                (band,) = ax.patches
+                path = band.get_patch_transform().transform(band.get_path().vertices)
+                assert (path[:, 1].min(), path[:, 1].max()) == checked
+                assert band.get_label() == f"published range of the peak ({S.PLAUSIBILITY_SOURCE})"
+                assert [line.get_label() for line in ax.lines] == ["passive", "active"]
+            if name == "lane_change":
+                sticks = figures["lane_change_active_sticks.png"]
+                assert [ax.get_title() for ax in sticks.axes] == ["side view (x-z)", "front view (y-z)"]
+                renderer = sticks.canvas.get_renderer()
+                for ax in sticks.axes:
+                    boxes = [t.get_window_extent(renderer) for t in ax.texts if t.get_text()]
+                    assert len(boxes) == 7
+                    assert not any(a.overlaps(b) for i, a in enumerate(boxes) for b in boxes[i + 1 :])
+        finally:
+            for figure in figures.values():
+                plt.close(figure)
+
+
+@pytest.mark.slow
 def test_pretensioned_belt_is_tensioned_in_the_settled_posture_and_the_occupant_sits_still():
     from ephc.validation.models.occupant import seated_occupant
 

@@ -63,10 +63,11 @@ def test_stick_figure_lines_equal_the_points(tmp_path):
     base = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.2], [0.02, 0.0, 0.45], [0.03, 0.0, 0.6], [0.05, 0.01, 0.75]])
     frames = [base + [0.1 * k, 0.02 * k, 0.0] for k in range(3)]
     fig = plotting.stick_figure(times, frames, labels=["pelvis", "lumbar", "T5", "neck", "head"], scale=1000)
-    side, top = fig.axes[:2]
+    side, front = fig.axes[:2]  # the chain moves sideways (y by 40 mm): side and front views
+    assert [side.get_title(), front.get_title()] == ["side view (x-z)", "front view (y-z)"]
     for k, frame in enumerate(frames):
         np.testing.assert_allclose(np.column_stack(side.lines[k].get_data()), frame[:, [0, 2]] * 1000, rtol=1e-15)
-        np.testing.assert_allclose(np.column_stack(top.lines[k].get_data()), frame[:, [0, 1]] * 1000, rtol=1e-15)
+        np.testing.assert_allclose(np.column_stack(front.lines[k].get_data()), frame[:, [1, 2]] * 1000, rtol=1e-15)
     import matplotlib.pyplot as plt
 
     plt.close(fig)
@@ -98,3 +99,78 @@ def test_summary_table_text_and_markdown():
     assert plotting.summary_table([[1, 2.5]], columns=["a", "b"], markdown=True).splitlines()[-1] == "| 1 | 2.5 |"
     with pytest.raises(ValueError, match="row 0 has 1 cells, 2 columns"):
         plotting.summary_table([[1]], columns=["a", "b"])
+
+
+def _label_boxes(fig, ax):
+    """The window boxes of an axes' label texts (leader lines, the empty annotations, left out)."""
+    renderer = fig.canvas.get_renderer()
+    return {t.get_text(): t.get_window_extent(renderer) for t in ax.texts if t.get_text()}
+
+
+def test_stick_figure_planar_motion_has_the_side_view_only_and_labels_do_not_overlap():
+    """A planar (x-z) motion gets no empty top/front view; labels of points 3 mm apart (the NBDL head CG and
+    ear, T1 and T5 of the occupant) are moved apart until their boxes do not overlap."""
+    import matplotlib.pyplot as plt
+
+    times = [0.0, 0.1, 0.2]
+    base = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.2], [0.02, 0.0, 0.45], [0.022, 0.0, 0.453], [0.03, 0.0, 0.6]])
+    frames = [base + [0.1 * k, 0.0, 0.01 * k] for k in range(3)]
+    labels = ["pelvis", "lumbar", "T5", "T1", "head"]
+    fig = plotting.stick_figure(times, frames, labels=labels, scale=1000)
+    assert len(fig.axes) == 1 and fig.axes[0].get_title() == "side view (x-z)"
+    boxes = _label_boxes(fig, fig.axes[0])
+    assert sorted(boxes) == sorted(labels)
+    names = list(boxes)
+    for i, a in enumerate(names):
+        for b in names[i + 1 :]:
+            assert not boxes[a].overlaps(boxes[b]), (a, b)
+    # each label starts at most a few lines from its point (display units)
+    side = fig.axes[0]
+    for text in side.texts:
+        if text.get_text():
+            point = side.transData.transform(text.xy)
+            assert abs(boxes[text.get_text()].y0 - point[1]) < 60
+    # below LATERAL_FRACTION of the x-z range the sideways motion counts as none
+    almost = [f + [0.0, 0.5 * plotting.LATERAL_FRACTION * 0.6 * k / 2, 0.0] for k, f in enumerate(frames)]
+    assert len(plotting.stick_figure(times, almost).axes) == 1
+    plt.close("all")
+
+
+def test_coinciding_curves_are_said_so_in_the_legend():
+    import matplotlib.pyplot as plt
+
+    passive = 100 * np.sin(2 * T)
+    span = passive.max() - passive.min()
+    near = passive + 0.004 * span * np.cos(T)  # largest difference 0.4 % of the range
+    apart = passive + 0.02 * span  # 2 %
+    assert plotting.coinciding({"passive": passive, "active": near}) == {
+        "active": ("passive", pytest.approx(0.004 * span / np.ptp(np.concatenate([passive, near])), rel=1e-3))
+    }
+    assert plotting.coinciding({"passive": passive, "active": apart}) == {}
+    fig = plotting.excursion_figure(T, {"passive": passive, "active": near, "other": -passive})
+    ax = fig.axes[0]
+    assert ax.lines[0].get_label() == "passive" and ax.lines[2].get_label() == "other"
+    assert ax.lines[1].get_label().startswith("active (coincides with passive: largest difference 0.")
+    assert ax.lines[1].get_label().endswith(" % of the range)") and ax.lines[1].get_linestyle() == "--"
+    legend = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert legend[1] == ax.lines[1].get_label()
+    fig2 = plotting.excursion_figure(T, {"passive": passive, "active": apart})
+    assert [line.get_label() for line in fig2.axes[0].lines] == ["passive", "active"]
+    plt.close("all")
+
+
+def _band_limits(patch):
+    """(low, high) in data units of a horizontal band (axhspan: Rectangle or Polygon, y in data units)."""
+    path = patch.get_patch_transform().transform(patch.get_path().vertices)
+    return float(path[:, 1].min()), float(path[:, 1].max())
+
+
+def test_peak_range_band_and_its_bad_input():
+    import matplotlib.pyplot as plt
+
+    fig = plotting.excursion_figure(T, {"active": 80 * np.sin(2 * T)}, peak_range=(50.0, 144.0), peak_range_label="r")
+    (band,) = fig.axes[0].patches
+    assert band.get_label() == "r" and _band_limits(band) == (50.0, 144.0)
+    plt.close(fig)
+    with pytest.raises(ValueError, match=r"peak_range = \(2.0, 1.0\) must be finite \(low, high\) with low <= high"):
+        plotting.excursion_figure(T, {"active": T}, peak_range=(2.0, 1.0))

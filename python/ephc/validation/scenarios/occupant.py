@@ -65,6 +65,7 @@ __all__ = [
     "ManoeuvreOptions",
     "ManoeuvreResult",
     "PLAUSIBILITY",
+    "PLAUSIBILITY_SOURCE",
     "braking",
     "build",
     "combined",
@@ -73,6 +74,7 @@ __all__ = [
     "drive",
     "format_summary",
     "lane_change",
+    "manoeuvre_figures",
     "mirror_muscles",
     "passive_and_active",
     "plot_manoeuvre",
@@ -90,6 +92,8 @@ __all__ = [
 #: motion, head 97 +/- 47 mm, chest 55 +/- 26 mm (IRCOBI database entry 08358). The T5 marker stands for
 #: the chest.
 PLAUSIBILITY = {"braking": {"head_x": (97.0 - 47.0, 97.0 + 47.0), "t5_x": (55.0 - 26.0, 55.0 + 26.0)}}
+#: Where PLAUSIBILITY comes from, as the figures' legends name it.
+PLAUSIBILITY_SOURCE = "real-traffic braking, IRCOBI 08358"
 
 #: A feedback switch-on time that never comes [s] (the passive runs).
 _NEVER = 1.0e9
@@ -679,32 +683,31 @@ def _stick_points(occupant, q):
     return np.array(pts)
 
 
-def plot_manoeuvre(results, out_dir, occupant=None, corridors=None, references=None, snapshots=6):
-    """Writes the excursion plots (one per channel: the runs in ``results``, e.g. passive and active, over the
-    channel's corridor), a stick-figure snapshot sequence per run and the summary table
-    (``<name>_summary.txt`` and ``.md``). occupant: the one the runs used (default :func:`default_occupant`).
-    Returns the paths."""
+def manoeuvre_figures(results, occupant=None, corridors=None, references=None, snapshots=6):
+    """{file name: matplotlib Figure} of :func:`plot_manoeuvre` (the caller saves and closes them): one
+    excursion figure per channel (the runs in ``results``, e.g. passive and active, over the channel's
+    corridor and, where :func:`summary_rows` checks the peak against a published range
+    (:data:`PLAUSIBILITY`), that range as a band) and a stick-figure snapshot sequence per run."""
     from . import plotting
 
     occupant = default_occupant() if occupant is None else occupant
     results = list(results)
     name = results[0].name
     corridors, references = dict(corridors or {}), dict(references or {})
-    paths = []
+    figures = {}
     t = results[0].time
     for channel in CHANNELS:
         signals = {("active" if r.active else "passive"): r.channel(channel) for r in results}
         ref = {"reference": references[channel]} if channel in references else None
-        paths.append(
-            plotting.plot_excursions(
-                os.path.join(out_dir, f"{name}_{channel}.png"),
-                t,
-                signals,
-                corridor=corridors.get(channel),
-                references=ref,
-                title=f"{name}: {channel} (relative to the start)",
-                ylabel=f"{channel} [mm]",
-            )
+        figures[f"{name}_{channel}.png"] = plotting.excursion_figure(
+            t,
+            signals,
+            corridor=corridors.get(channel),
+            references=ref,
+            title=f"{name}: {channel} (relative to the start)",
+            ylabel=f"{channel} [mm]",
+            peak_range=PLAUSIBILITY.get(name, {}).get(channel),
+            peak_range_label=f"published range of the peak ({PLAUSIBILITY_SOURCE})",
         )
     labels = ["pelvis", "lumbar", "thorax", "T5"] + (
         ["head"] if isinstance(occupant.head_neck, dict) else ["T1", "head CG", "head ear"]
@@ -713,17 +716,29 @@ def plot_manoeuvre(results, out_dir, occupant=None, corridors=None, references=N
         rows = np.linspace(0, len(r.time) - 1, snapshots).astype(int)
         frames = [_stick_points(occupant, r.q[k]) for k in rows]
         label = "active" if r.active else "passive"
-        paths.append(
-            plotting.stick_figure_sequence(
-                os.path.join(out_dir, f"{name}_{label}_sticks.png"),
-                r.time[rows],
-                frames,
-                labels=labels,
-                scale=1000.0,
-                title=f"{name} {label}",
-            )
+        figures[f"{name}_{label}_sticks.png"] = plotting.stick_figure(
+            r.time[rows], frames, labels=labels, scale=1000.0, title=f"{name} {label}"
         )
-    return paths + write_summary_tables(results, out_dir)
+    return figures
+
+
+def plot_manoeuvre(results, out_dir, occupant=None, corridors=None, references=None, snapshots=6):
+    """Writes the figures of :func:`manoeuvre_figures` into out_dir and the summary table
+    (``<name>_summary.txt`` and ``.md``). occupant: the one the runs used (default :func:`default_occupant`).
+    Returns the paths."""
+    from . import plotting
+
+    figures = manoeuvre_figures(results, occupant, corridors, references, snapshots)
+    paths = []
+    try:
+        while figures:
+            file_name, figure = next(iter(figures.items()))
+            del figures[file_name]
+            paths.append(plotting._save(figure, os.path.join(out_dir, file_name), 120))
+    finally:
+        for figure in figures.values():  # the ones not saved after an error
+            plotting._pyplot().close(figure)
+    return paths + write_summary_tables(list(results), out_dir)
 
 
 def write_summary_tables(results, folder):
