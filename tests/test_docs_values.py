@@ -68,3 +68,54 @@ def test_the_elbow_flexion_still_gives_the_documented_values():
 @pytest.mark.slow
 def test_the_occupant_manoeuvres_still_give_the_documented_values():
     _check("occupant")
+
+
+def test_tables_blocks_read_replace_and_compare():
+    text = "intro\n<!-- t:begin -->\n| run | a |\n|---|---|\n| x | 1.0 |\n<!-- t:end -->\ntail\n"
+    assert docs_values.read_block(text, "t") == "| run | a |\n|---|---|\n| x | 1.0 |\n"
+    new = docs_values.replace_block(text, "t", "| run | a |\n|---|---|\n| x | 2.5 |\n")
+    assert new == text.replace("| x | 1.0 |", "| x | 2.5 |")
+    with pytest.raises(ValueError, match=r"p.md: markers <!-- u:begin --> ... <!-- u:end --> not found"):
+        docs_values.read_block(text, "u", where="p.md")
+    documented = "| run | dt | a |\n|---|---|---|\n| braking active | 0.5 | 88.8 |\n| lane | 1 | -52.3 |\n"
+    assert docs_values.compare_tables(documented, documented.replace("88.8", "89.2"), 0.5) == []
+    assert docs_values.compare_tables(documented, documented.replace("-52.3", "-51.5"), 0.5, name="T") == [
+        "T: lane: -51.5, documented -52.3 (tolerance 0.5)"
+    ]
+    assert docs_values.compare_tables(documented, documented.replace("| lane |", "| lane change |"), 0.5) == [
+        "table: the text differs from line 4 on (rows, columns or labels changed)"
+    ]
+
+
+def test_docs_runs_the_nbdl_table_by_default_and_the_dt_study_with_all():
+    import argparse
+
+    parser = argparse.ArgumentParser()
+    docs_values.add_arguments(parser)
+    assert docs_values._selected(parser.parse_args([])) == (list(docs_values.SOURCES), ["nbdl-ratings"])
+    assert docs_values._selected(parser.parse_args(["--all"]))[1] == ["nbdl-ratings", "occupant-dt"]
+    assert docs_values._selected(parser.parse_args(["--sources", "occupant-dt,elbow"])) == (["elbow"], ["occupant-dt"])
+    with pytest.raises(ValueError, match=r"--sources 'nbdl' is unknown: must be one of 'elbow', 'occupant', "):
+        docs_values._selected(parser.parse_args(["--sources", "nbdl"]))
+    for page, marker, *_ in docs_values.TABLES.values():  # every table's page holds its markers
+        docs_values.read_block((ROOT / page).read_text(), marker, where=page)
+
+
+def test_the_dt_study_rows_at_the_default_step_are_the_stored_default_runs():
+    """The cheap part of the time-step table (the full table is ``ephc docs --all``, ~14 s CPU): its rows
+    at dt = 0.5 ms (the default) quote the default runs, whose values docs/scenario_values.json holds
+    (and test_the_occupant_manoeuvres_still_give_the_documented_values checks against fresh runs)."""
+    page, marker, *_ = docs_values.TABLES["occupant-dt"]
+    block = docs_values.read_block((ROOT / page).read_text(), marker)
+    rows = [[c.strip() for c in line.strip("|").split("|")] for line in block.splitlines()[2:]]
+    assert len(rows) == 2 * 2 * len(docs_values.DT_STUDY_STEPS)
+    values = STORED["occupant"]["values"]
+    checked = 0
+    for run, dt, *cells in rows:
+        if float(dt) != 0.5:
+            continue
+        name, label = run.split()
+        for key, cell in zip(docs_values.DT_STUDY_COLUMNS, cells):
+            assert abs(float(cell) - values[f"{name}.{label}.{key}"]) <= 0.05 + 1e-9, (run, key, cell)
+            checked += 1
+    assert checked == 4 * len(docs_values.DT_STUDY_COLUMNS)

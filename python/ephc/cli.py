@@ -683,8 +683,9 @@ def main(argv=None):
 
     docs = commands.add_parser(
         "docs",
-        help="regenerate every scenario number the docs quote (docs/scenario_values.json and the marked "
-        "numbers in docs/*.md) from the scenario runs; --check only compares",
+        help="regenerate every scenario number the docs quote (docs/scenario_values.json, the marked "
+        "numbers in docs/*.md and the NBDL ratings table; --all adds the occupant time-step table) from the "
+        "scenario runs; --check only compares",
         description=docs_values.__doc__.split("\n\n")[0],
     )
     docs_values.add_arguments(docs)

@@ -11,6 +11,14 @@ tolerance, and rewrites every marked number from them, keeping its decimals. ``e
 writes nothing and fails (exit status 1) naming every value that moved beyond its tolerance.
 tests/test_docs_values.py fails when a marked number differs from the JSON (a hand edit, or a JSON that
 was regenerated without the pages) and when a source's output no longer matches the JSON.
+
+Whole tables quoted from scenario runs (:data:`TABLES`) sit between ``<!-- <marker>:begin -->`` and
+``<!-- <marker>:end -->`` in their page; ``ephc docs`` rewrites them too, and ``--check`` compares
+each number of the fresh table with the page's within the table's tolerance (the text must match).
+The NBDL ratings table (a study of ~25 s CPU, also run by tests/test_nbdl_frontal.py, which checks the
+page's table) is part of ``ephc docs``; the occupant time-step study (12 runs, ~14 s CPU on two shared
+cores, too slow for the test suite next to the default runs) only of ``ephc docs --all``, and its test
+checks the cheap part: the rows at the default step are the stored default runs' values.
 """
 
 import json
@@ -18,7 +26,21 @@ import math
 import os
 import re
 
-__all__ = ["SOURCES", "VALUES_FILE", "compute", "compare", "marked_values", "rewrite", "main_from_args"]
+__all__ = [
+    "SOURCES",
+    "TABLES",
+    "VALUES_FILE",
+    "compare",
+    "compare_tables",
+    "compute",
+    "marked_values",
+    "main_from_args",
+    "nbdl_ratings_table",
+    "occupant_dt_table",
+    "read_block",
+    "replace_block",
+    "rewrite",
+]
 
 #: The JSON beside the docs (relative to the source tree).
 VALUES_FILE = os.path.join("docs", "scenario_values.json")
@@ -59,6 +81,102 @@ SOURCES = {
     "elbow": (_elbow, 0.01, 1e-3, "elbow_flexion() with its defaults"),
     "occupant": (_occupant, 0.5, 0.0, "passive_and_active(name) for braking, lane_change, combined"),
 }
+
+
+def nbdl_ratings_table():
+    """The ratings tables of docs/nbdl_frontal.md: ``nbdl_study().tables()`` (the shipped subjects, each
+    driven by its own T1 records, default NBDLOptions, the primary 0-200 ms window and the full record)."""
+    from .validation.scenarios import nbdl
+
+    return nbdl.nbdl_study().tables()
+
+
+#: The time steps [s] of the occupant time-step study (RK4; 0.5 ms is the default).
+DT_STUDY_STEPS = (2.5e-4, 5e-4, 1e-3)
+#: Its columns: summary keys of a manoeuvre run, peaks [mm].
+DT_STUDY_COLUMNS = ("head_x_max", "head_y_min", "head_y_max", "t5_x_max", "t5_y_min", "t5_y_max")
+
+
+def occupant_dt_table():
+    """The time-step study of docs/occupant_scenarios.md "Time step" as a Markdown table: the peaks [mm] of
+    braking and lane change, passive and active, at :data:`DT_STUDY_STEPS`, recorded every 2 ms."""
+    from .validation import pulses
+    from .validation.scenarios import occupant as S
+
+    occ = S.default_occupant()
+    header = " | ".join(k.replace("_max", " max").replace("_min", " min") for k in DT_STUDY_COLUMNS)
+    lines = [f"| run | dt [ms] | {header} |", "|" + "---|" * (2 + len(DT_STUDY_COLUMNS))]
+    for name, make in (("braking", pulses.braking), ("lane_change", pulses.lane_change)):
+        pulse = make()
+        for dt in DT_STUDY_STEPS:
+            every = max(1, int(round(2e-3 / dt)))
+            p = S.run_manoeuvre(name, pulse, active=False, occupant=occ, dt=dt, record_every=every)
+            a = S.run_manoeuvre(name, pulse, active=True, occupant=occ, dt=dt, record_every=every, passive_run=p)
+            for r in (p, a):
+                cells = " | ".join(f"{r.summary[k]:.1f}" for k in DT_STUDY_COLUMNS)
+                lines.append(f"| {name} {'active' if r.active else 'passive'} | {dt * 1e3:g} | {cells} |")
+    return "\n".join(lines) + "\n"
+
+
+#: name -> (page, marker, function returning the block, absolute tolerance of its numbers, what it runs,
+#: part of a plain ``ephc docs`` run (else only of ``--all``)).
+TABLES = {
+    "nbdl-ratings": (
+        os.path.join("docs", "nbdl_frontal.md"),
+        "ratings",
+        nbdl_ratings_table,
+        0.01,
+        "nbdl_study() with its defaults (ISO/TS 18571 ratings, 2 decimals)",
+        True,
+    ),
+    "occupant-dt": (
+        os.path.join("docs", "occupant_scenarios.md"),
+        "dt-study",
+        occupant_dt_table,
+        0.5,
+        "braking and lane change, passive and active, at dt = 0.25, 0.5, 1 ms (peaks [mm])",
+        False,
+    ),
+}
+
+
+def read_block(text, marker, where="the page"):
+    """The block between ``<!-- marker:begin -->`` + newline and ``<!-- marker:end -->`` of a page's text."""
+    begin, end = f"<!-- {marker}:begin -->\n", f"<!-- {marker}:end -->"
+    if begin not in text or end not in text.split(begin, 1)[1]:
+        raise ValueError(f"{where}: markers <!-- {marker}:begin --> ... {end} not found")
+    return text.split(begin, 1)[1].split(end, 1)[0]
+
+
+def replace_block(text, marker, block, where="the page"):
+    """``text`` with the block of :func:`read_block` replaced by ``block`` (which ends with a newline)."""
+    old = read_block(text, marker, where)
+    begin = f"<!-- {marker}:begin -->\n"
+    head, rest = text.split(begin, 1)
+    return head + begin + block + rest[len(old) :]
+
+
+_NUMBER = re.compile(r"[+-]?\d+(?:\.\d+)?")
+
+
+def compare_tables(documented, fresh, tolerance, name="table"):
+    """Messages for each number of ``fresh`` that differs from the same place of ``documented`` by more
+    than ``tolerance`` (absolute), and for any difference of the text around the numbers."""
+    old_text, new_text = _NUMBER.sub("#", documented), _NUMBER.sub("#", fresh)
+    if old_text != new_text:
+        old_lines, new_lines = old_text.splitlines(), new_text.splitlines()
+        line = next(
+            (i for i, (a, b) in enumerate(zip(old_lines, new_lines)) if a != b), min(map(len, (old_lines, new_lines)))
+        )
+        return [f"{name}: the text differs from line {line + 1} on (rows, columns or labels changed)"]
+    problems = []
+    lines = documented.splitlines()
+    for number, (old_line, new_line) in enumerate(zip(lines, fresh.splitlines()), 1):
+        for old, new in zip(_NUMBER.findall(old_line), _NUMBER.findall(new_line)):
+            if not abs(float(new) - float(old)) <= tolerance:
+                label = old_line.split("|")[1].strip() if old_line.startswith("|") else f"line {number}"
+                problems.append(f"{name}: {label}: {new}, documented {old} (tolerance {tolerance:g})")
+    return problems
 
 
 def compute(names=None):
@@ -154,12 +272,38 @@ def add_arguments(parser):
         action="store_true",
         help="write nothing: run the sources and fail (exit status 1) if a value moved beyond its tolerance",
     )
+    default = [n for n, t in TABLES.items() if t[5]]
     parser.add_argument(
         "--sources",
         default=None,
-        help=f"comma-separated sources to run (default all: {', '.join(SOURCES)}); the others keep their values",
+        help=f"comma-separated sources to run (values: {', '.join(SOURCES)}; tables: {', '.join(TABLES)}); "
+        f"default {', '.join(list(SOURCES) + default)}; the others keep their values",
+    )
+    parser.add_argument(
+        "--all",
+        action="store_true",
+        help="also the tables too slow for the test suite ("
+        + ", ".join(f"{n}: {t[4]}" for n, t in TABLES.items() if not t[5])
+        + ")",
     )
     parser.add_argument("--root", default=".", help="the source tree (default: the current folder)")
+
+
+def _selected(args):
+    """(value sources, tables) that ``ephc docs`` runs for its arguments."""
+    if args.sources is None:
+        return list(SOURCES), [n for n, t in TABLES.items() if t[5] or args.all]
+    names = [s.strip() for s in args.sources.split(",") if s.strip()]
+    unknown = [n for n in names if n not in SOURCES and n not in TABLES]
+    if unknown:
+        known = ", ".join(map(repr, list(SOURCES) + list(TABLES)))
+        raise ValueError(f"--sources {unknown[0]!r} is unknown: must be one of {known}")
+    return [n for n in names if n in SOURCES], [n for n in names if n in TABLES]
+
+
+def _read(path):
+    with open(path) as f:
+        return f.read()
 
 
 def main_from_args(args):
@@ -167,25 +311,38 @@ def main_from_args(args):
     root = args.root
     if not os.path.isfile(os.path.join(root, "CMakeLists.txt")) or not os.path.isdir(os.path.join(root, "docs")):
         raise ValueError(f"--root {root} is not ephc's source tree (no CMakeLists.txt and docs/ in it)")
-    names = None if args.sources is None else [s.strip() for s in args.sources.split(",") if s.strip()]
+    names, tables = _selected(args)
     stored = load(root)
-    fresh = compute(names)
+    fresh = compute(names) if names else {}
+    blocks = {}
+    for table in tables:
+        page, marker, function, _, runs, _ = TABLES[table]
+        read_block(_read(os.path.join(root, page)), marker, where=page)  # the markers exist before the run
+        print(f"  running {table}: {runs}")
+        blocks[table] = function()
     if args.check:
         problems = compare(stored, fresh)
+        for table, block in blocks.items():
+            page, marker, _, tolerance, _, _ = TABLES[table]
+            documented = read_block(_read(os.path.join(root, page)), marker, where=page)
+            problems += compare_tables(documented, block, tolerance, name=f"{page} {table}")
         for problem in problems:
             print(f"  moved: {problem}")
         print(f"ephc docs --check: {len(problems)} value(s) moved beyond their tolerance")
         return 1 if problems else 0
     merged = dict(stored, **fresh)
-    path = os.path.join(root, VALUES_FILE)
-    with open(path, "w") as f:
-        json.dump({"generated_by": "ephc docs", "sources": merged}, f, indent=1, sort_keys=True)
-        f.write("\n")
-    print(f"  wrote {path}")
+    if fresh:
+        path = os.path.join(root, VALUES_FILE)
+        with open(path, "w") as f:
+            json.dump({"generated_by": "ephc docs", "sources": merged}, f, indent=1, sort_keys=True)
+            f.write("\n")
+        print(f"  wrote {path}")
     for page in _pages(root):
-        with open(page) as f:
-            text = f.read()
+        text = _read(page)
         new = rewrite(text, merged, where=page)
+        for table, block in blocks.items():
+            if os.path.normpath(os.path.join(root, TABLES[table][0])) == os.path.normpath(page):
+                new = replace_block(new, TABLES[table][1], block, where=page)
         if new != text:
             with open(page, "w") as f:
                 f.write(new)
