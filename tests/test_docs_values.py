@@ -102,7 +102,7 @@ def test_docs_runs_the_nbdl_table_by_default_and_the_dt_study_with_all():
 
 
 def test_the_dt_study_rows_at_the_default_step_are_the_stored_default_runs():
-    """The cheap part of the time-step table (the full table is ``ephc docs --all``, ~14 s CPU): its rows
+    """The cheap part of the time-step table (the full table is ``ephc docs --all``, ~12 s CPU): its rows
     at dt = 0.5 ms (the default) quote the default runs, whose values docs/scenario_values.json holds
     (and test_the_occupant_manoeuvres_still_give_the_documented_values checks against fresh runs)."""
     page, marker, *_ = docs_values.TABLES["occupant-dt"]

@@ -15,10 +15,10 @@ was regenerated without the pages) and when a source's output no longer matches 
 Whole tables quoted from scenario runs (:data:`TABLES`) sit between ``<!-- <marker>:begin -->`` and
 ``<!-- <marker>:end -->`` in their page; ``ephc docs`` rewrites them too, and ``--check`` compares
 each number of the fresh table with the page's within the table's tolerance (the text must match).
-The NBDL ratings table (a study of ~25 s CPU, also run by tests/test_nbdl_frontal.py, which checks the
-page's table) is part of ``ephc docs``; the occupant time-step study (12 runs, ~14 s CPU on two shared
-cores, too slow for the test suite next to the default runs) only of ``ephc docs --all``, and its test
-checks the cheap part: the rows at the default step are the stored default runs' values.
+The NBDL ratings table (the study takes ~14 s CPU; tests/test_nbdl_frontal.py runs it anyway and checks
+the page's table) is part of ``ephc docs``; the occupant time-step study (12 runs, ~12 s CPU that nothing
+else in the test suite needs; measured on two shared cores, load 4) only of ``ephc docs --all``, and its
+test checks the cheap part: the rows at the default step are the stored default runs' values.
 """
 
 import json
