@@ -14,6 +14,7 @@ PACKAGE = pathlib.Path(ephc.__file__).resolve().parent
 # Layer of each top-level module or subpackage of ephc; a module may import its own
 # layer and those with a smaller number, never a larger one.
 LAYER = {
+    "_constructors": 0,
     "_core": 0,
     "_deprecated": 0,
     "_repr": 0,
