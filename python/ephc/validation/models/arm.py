@@ -158,6 +158,17 @@ class ArmModel:
     humerus_inertia: Tuple[float, float, float] = (0.024, 0.002, 0.024)
     notes: str = ""
 
+    def __repr__(self):
+        """Name, muscle counts and the key dimensions (each field is one attribute away)."""
+        n_flexors = int(np.count_nonzero(self.flexors))
+        low, high = np.degrees(self.angle_range)
+        return (
+            f"ArmModel(name={self.name!r}, n_muscles={self.n_muscles} ({n_flexors} flexors, "
+            f"{self.n_muscles - n_flexors} extensors), forearm_mass={self.forearm_mass:.4g} kg, "
+            f"elbow range {low:.4g}-{high:.4g} deg, initial {math.degrees(self.initial_angle):.4g} deg, "
+            f"kp={self.kp:.4g}, kd={self.kd:.4g} s, delay={self.delay:.4g} s, mode={self.mode!r})"
+        )
+
     # ----- derived data -------------------------------------------------
     @property
     def n_muscles(self):
@@ -414,7 +425,7 @@ def _planar_point(anterior_offset, proximal_offset):
 #: ``fit_line_to_length_polynomial`` to the Kistemaker MEF length polynomial (docs/arm_model.md).
 BRACHIORADIALIS_ORIGIN_PLANAR = (0.0030, 0.0330)
 BRACHIORADIALIS_INSERTION_PLANAR = (-0.0200, -0.2500)
-#: Kistemaker et al. 2006 Table 4.3B (via MotorNet/Haeufle, kistemaker_family_parameters.md):
+#: Kistemaker et al. 2006 Table 4.3B (via MotorNet and Haeufle's macroscopic-muscle-model):
 #: l_MTU(theta) = a0 + a1 theta + a2 theta^2 (theta elbow flexion [rad]); moment arm = -(a1 + 2 a2 theta).
 KISTEMAKER_MEF_POLYNOMIAL = (0.2859, -0.014, -4.0e-3)
 #: Fit bounds: origin anterior [3 mm, 50 mm] (a flexor over the whole range), proximal [30, 300] mm;
