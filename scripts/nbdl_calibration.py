@@ -1,9 +1,13 @@
-"""The NBDL head-neck calibration of docs/study.md: an ephc.study search of the controller and passive parameters
-on the four shipped subjects, its result against the defaults, a leave-one-subject-out check and a posture check.
+"""The NBDL head-neck calibrations: an ephc.study search of the controller and passive parameters on the four
+shipped subjects, its result against the defaults, a leave-one-subject-out check and a posture check; for the
+lumped neck (docs/study.md "NBDL calibration") and for the two-pivot neck (docs/nbdl_frontal.md "Two-pivot neck").
 
     python scripts/nbdl_calibration.py --trials 150 --workers 2      # run or resume the search (~9 s a trial)
     python scripts/nbdl_calibration.py --report                      # the tables only (the stored trials)
     python scripts/nbdl_calibration.py --report --write --figures    # and into docs/study.md, docs/figures
+    python scripts/nbdl_calibration.py --neck two_pivot --trials 300 # the two-pivot neck's search
+    python scripts/nbdl_calibration.py --neck two_pivot --leave-one-out 150   # a search on each three subjects
+    python scripts/nbdl_calibration.py --neck two_pivot --report --write      # into docs/nbdl_frontal.md
 
 The search (``SPACE``: ranges with their sources in docs/study.md "NBDL calibration") maximises the mean
 ISO/TS 18571 rating over the four subjects and six channels, each subject's run against its own records,
@@ -13,12 +17,18 @@ same search from the command line::
 
     ephc study run nbdl-frontal --param kp=0.5:2 --param kd=0.05:0.2:log ... --storage docs/study/nbdl_calibration.study
 
+The two-pivot search (``--neck two_pivot``, ``SPACE_TWO_PIVOT``, record ``docs/study/nbdl_two_pivot.study``)
+runs with ``NBDLOptions.neck = "two_pivot"`` fixed and adds the upper pivot's own stop stiffness and both
+pivots' flexion ranges; ``--leave-one-out N`` runs the same search (N trials) on each three subjects
+(``docs/study/nbdl_two_pivot_without_<subject>.study``) and rates each one's best on the subject it left out.
+
 The report:
 - before / after: the defaults' ratings (run now) and the best trial's (stored), per channel, mean and
   lowest over the subjects;
 - leave one subject out: for each subject, the trial that is best on the other three (from the stored
   per-subject ratings), rated on the subject left out, against the defaults on it. The search itself saw all
-  four subjects (its sampler's proposals), so this checks the selection, not the search;
+  four subjects (its sampler's proposals), so this checks the selection, not the search; for the two-pivot
+  neck, where the searches on three subjects exist, their best rated on the subject left out beside it;
 - posture: the best set's head-neck held under gravity and kicked (0.5 rad/s lower-joint flexion, as
   tests/test_nbdl_frontal.py does for the defaults): distance of the head CG from its start after 1.5 s.
 """
@@ -37,6 +47,16 @@ STORAGE = os.path.join(ROOT, "docs", "study", "nbdl_calibration.study")
 DOC = os.path.join(ROOT, "docs", "study.md")
 FIGURES = os.path.join(ROOT, "docs", "figures")
 BEGIN, END = "<!-- calibration:begin -->", "<!-- calibration:end -->"
+#: Per neck geometry (NBDLOptions.neck): the record, the document and its markers.
+STORAGES = {"lumped": STORAGE, "two_pivot": os.path.join(ROOT, "docs", "study", "nbdl_two_pivot.study")}
+DOCS = {
+    "lumped": (DOC, BEGIN, END),
+    "two_pivot": (
+        os.path.join(ROOT, "docs", "nbdl_frontal.md"),
+        "<!-- two-pivot-calibration:begin -->",
+        "<!-- two-pivot-calibration:end -->",
+    ),
+}
 
 #: The searched parameters, in the order of the stored study (docs/study.md gives each range's source).
 SPACE = [
@@ -51,11 +71,34 @@ SPACE = [
     "properties.upper_damping[0]=0.17:1.5:log",
 ]
 
+#: The two-pivot neck's search (docs/nbdl_frontal.md "Two-pivot neck" gives each range's source): SPACE's
+#: ranges, both pivots' flexion ranges (the stops at +-range/2: Vasavada et al. 1998's C2-T1 82 deg and
+#: skull-C2 40 deg, x 0.75 ... 1.25 [rad]) and the upper pivot's own stop stiffness (A4's range).
+SPACE_TWO_PIVOT = SPACE[:5] + [
+    "properties.lower_range[0]=1.0734:1.789",
+    "properties.upper_range[0]=0.5236:0.8727",
+    *SPACE[5:],
+    "properties.upper_stop_stiffness=25:500:log",
+]
+SPACES = {"lumped": SPACE, "two_pivot": SPACE_TWO_PIVOT}
 
-def open_study():
+
+def open_study(neck="lumped", subjects=None, storage=None):
+    """The stored search of a neck geometry (on the given subjects: default all four)."""
     from ephc.study import NBDLRating, Study
 
-    return Study(STORAGE, scenario="nbdl-frontal", params=SPACE, objective=NBDLRating(), sampler="tpe", seed=1)
+    storage = STORAGES[neck] if storage is None else storage
+    extra = {} if neck == "lumped" else {"fixed": {"neck": neck}}
+    if subjects is not None:
+        extra["inputs"] = {"subjects": list(subjects)}
+    return Study(
+        storage, scenario="nbdl-frontal", params=SPACES[neck], objective=NBDLRating(), sampler="tpe", seed=1, **extra
+    )
+
+
+def without(subject):
+    """The record of the two-pivot search on the three subjects other than ``subject``."""
+    return os.path.join(ROOT, "docs", "study", f"nbdl_two_pivot_without_{subject}.study")
 
 
 def defaults(study):
@@ -109,7 +152,7 @@ def leave_one_out(complete, before, subjects, channels):
     return rows
 
 
-def kick(properties, co_contraction, kp, kd, delay):
+def kick(properties, co_contraction, kp, kd, delay, pivots="lumped"):
     """Largest distance [mm] of the head CG from its start after 1.5 s of a 2 s run after a 0.5 rad/s
     lower-joint flexion kick, gravity on (tests/test_nbdl_frontal.py's posture check), and the largest overall."""
     import ephc
@@ -118,7 +161,7 @@ def kick(properties, co_contraction, kp, kd, delay):
     from ephc.validation.models import head_neck as hn
 
     model = mb.Model(gravity=(0.0, 0.0, -9.81))
-    neck = hn.add_head_neck(model, properties=properties)
+    neck = hn.add_head_neck(model, properties=properties, pivots=pivots)
     at_rest = design.MultibodyAtRest(model, neck.table, neck.material, muscles=neck.muscles)
     ff = design.hold_feedforward(at_rest, np.zeros(6), co_contraction)
     ctrl = neck.table.controller(neck.material, ephc.HatzeParams(), kp=kp, kd=kd, delay=delay)
@@ -132,7 +175,22 @@ def kick(properties, co_contraction, kp, kd, delay):
     return float(np.max(distance[r.time >= 1.5])), float(np.max(distance))
 
 
-def report(study, figures):
+def refitted_leave_one_out(study, subjects, channels):
+    """[(left-out subject, its search's best trial, mean on the three, mean of that set on the one left out)]
+    of the two-pivot searches on three subjects that exist (``without``)."""
+    rows = []
+    for out in subjects:
+        if not os.path.exists(without(out)):
+            continue
+        rest = [s for s in subjects if s != out]
+        fitted = open_study("two_pivot", rest, without(out)).best
+        _, _, measures = study.run_params(fitted.params)
+        held = float(np.mean([measures[f"{out}.{c}"] for c in channels]))
+        rows.append((out, fitted.number, fitted.value, held))
+    return rows
+
+
+def report(study, figures, neck="lumped"):
     from ephc.validation.models.head_neck import HeadNeckProperties
 
     complete = [t for t in study.trials if t.state.name == "COMPLETE"]
@@ -161,18 +219,34 @@ def report(study, figures):
     ]
     for out, number, rest, held, default in leave_one_out(complete, before, subjects, channels):
         lines.append(f"| {out} | {number} | {rest:.3f} | {held:.3f} | {default:.3f} | {held - default:+.3f} |")
+    refitted = refitted_leave_one_out(study, subjects, channels) if neck != "lumped" else []
+    if refitted:
+        lines += [
+            "",
+            "**Leave one subject out, searched again**: the same search on the other three subjects only, its best "
+            "rated on the one left out",
+            "",
+            "| left out | its best trial | mean on the three | mean on the one left out | all four's best on it | "
+            "lumped defaults on it |",
+            "|---|---|---|---|---|---|",
+        ]
+        for out, number, rest, held in refitted:
+            on_it = float(np.mean([after[f"{out}.{c}"] for c in channels]))
+            default = float(np.mean([before[f"{out}.{c}"] for c in channels]))
+            lines.append(f"| {out} | {number} | {rest:.3f} | {held:.3f} | {on_it:.3f} | {default:.3f} |")
     properties = HeadNeckProperties.default()
     settings = study.scenario.resolve(dict(best.params))
     properties = settings.models.get("properties", properties)
     o = settings.options
-    rest_best, peak_best = kick(properties, o.co_contraction, o.kp, o.kd, o.delay)
+    pivots = "t1_oc" if neck == "two_pivot" else "lumped"
+    rest_best, peak_best = kick(properties, o.co_contraction, o.kp, o.kd, o.delay, pivots)
     d = study.scenario.resolve({}).options
     rest_default, peak_default = kick(HeadNeckProperties.default(), d.co_contraction, d.kp, d.kd, d.delay)
     lines += [
         "",
         f"**Posture** (0.5 rad/s lower-joint flexion kick, gravity, 2 s): head CG from its start, largest after "
         f"1.5 s / overall: defaults {rest_default:.2f} / {peak_default:.1f} mm, calibrated {rest_best:.2f} / "
-        f"{peak_best:.1f} mm.",
+        f"{peak_best:.1f} mm" + (" (the calibrated set on the two-pivot neck)." if neck != "lumped" else "."),
         "",
     ]
     if figures:
@@ -196,21 +270,33 @@ def main(argv=None):
     parser.add_argument("--report", action="store_true", help="print the report of the stored trials")
     parser.add_argument("--write", action="store_true", help=f"write the report into {os.path.normpath(DOC)}")
     parser.add_argument("--figures", action="store_true", help="write the figures into docs/figures")
+    parser.add_argument("--neck", choices=sorted(SPACES), default="lumped", help="the neck geometry (NBDLOptions.neck)")
+    parser.add_argument(
+        "--leave-one-out", type=int, default=None, metavar="N", help="two-pivot: N trials on each three subjects"
+    )
     args = parser.parse_args(argv)
-    study = open_study()
+    study = open_study(args.neck)
     if args.trials is not None:
         study.run(args.trials, workers=args.workers)
+    if args.leave_one_out is not None:
+        if args.neck == "lumped":
+            raise SystemExit("--leave-one-out searches the two-pivot neck: give --neck two_pivot")
+        subjects = list(study.scenario.subjects({}))
+        for out in subjects:
+            rest = [s for s in subjects if s != out]
+            open_study(args.neck, rest, without(out)).run(args.leave_one_out, workers=args.workers)
     if args.report or args.write or args.figures:
-        block = report(study, args.figures)
+        block = report(study, args.figures and args.neck == "lumped", args.neck)
         print(block)
         if args.write:
-            with open(DOC) as handle:
+            doc, begin, end = DOCS[args.neck]
+            with open(doc) as handle:
                 text = handle.read()
-            head, rest = text.split(BEGIN, 1)
-            _, tail = rest.split(END, 1)
-            with open(DOC, "w") as handle:
-                handle.write(head + BEGIN + "\n" + block + END + tail)
-            print(f"written: {os.path.normpath(DOC)}")
+            head, rest = text.split(begin, 1)
+            _, tail = rest.split(end, 1)
+            with open(doc, "w") as handle:
+                handle.write(head + begin + "\n" + block + end + tail)
+            print(f"written: {os.path.normpath(doc)}")
     return 0
 
 

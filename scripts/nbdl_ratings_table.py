@@ -3,12 +3,15 @@
     python scripts/nbdl_ratings_table.py            # print the tables (~30 s: 4 subjects x 2 models, ephc installed)
     python scripts/nbdl_ratings_table.py --write    # and replace them in docs/nbdl_frontal.md
     python scripts/nbdl_ratings_table.py --write --figures   # and docs/figures/nbdl_1635_<channel>.png
+    python scripts/nbdl_ratings_table.py --neck two_pivot --write   # the two-pivot neck's calibrated set
 
 Runs ``ephc.validation.scenarios.nbdl.nbdl_study()`` (the shipped subjects, each driven by its own T1 records,
 the default NBDLOptions, the primary 0-200 ms window and the full record) and writes the active and passive
 models' ISO/TS 18571 ratings against each subject and against the characteristic average (``NBDLStudy.tables``)
 between the markers ``<!-- ratings:begin -->`` and ``<!-- ratings:end -->``; tests/test_nbdl_frontal.py checks
-that the document holds the current table.
+that the document holds the current table. ``--neck two_pivot``: the same for the two-pivot neck with its
+calibrated set (``nbdl.two_pivot_setting()``) between ``<!-- ratings-two-pivot:begin -->`` and
+``<!-- ratings-two-pivot:end -->``.
 """
 
 import argparse
@@ -21,32 +24,46 @@ from ephc.validation.scenarios import nbdl
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 DOC = os.path.join(HERE, os.pardir, "docs", "nbdl_frontal.md")
-BEGIN, END = "<!-- ratings:begin -->", "<!-- ratings:end -->"
+MARKERS = {
+    "lumped": ("<!-- ratings:begin -->", "<!-- ratings:end -->"),
+    "two_pivot": ("<!-- ratings-two-pivot:begin -->", "<!-- ratings-two-pivot:end -->"),
+}
+
+
+def study_of(neck):
+    """The NBDL study of the default model ("lumped") or of the two-pivot neck's calibrated set."""
+    if neck == "lumped":
+        return nbdl.nbdl_study()
+    options, properties = nbdl.two_pivot_setting()
+    return nbdl.nbdl_study(options=options, properties=properties)
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--write", action="store_true", help=f"replace the block in {os.path.normpath(DOC)}")
     parser.add_argument("--figures", action="store_true", help="write subject 1635's figures into docs/figures")
+    parser.add_argument("--neck", choices=sorted(MARKERS), default="lumped", help="the neck (default lumped)")
     args = parser.parse_args(argv)
-    study = nbdl.nbdl_study()
+    study = study_of(args.neck)
     block = study.tables()
     print(block)
+    begin, end = MARKERS[args.neck]
     if args.write:
         with open(DOC) as handle:
             text = handle.read()
-        if BEGIN not in text or END not in text:
-            raise SystemExit(f"{DOC}: markers {BEGIN} ... {END} not found")
-        head, rest = text.split(BEGIN, 1)
-        _, tail = rest.split(END, 1)
+        if begin not in text or end not in text:
+            raise SystemExit(f"{DOC}: markers {begin} ... {end} not found")
+        head, rest = text.split(begin, 1)
+        _, tail = rest.split(end, 1)
         with open(DOC, "w") as handle:
-            handle.write(head + BEGIN + "\n" + block + END + tail)
+            handle.write(head + begin + "\n" + block + end + tail)
         print(f"written: {os.path.normpath(DOC)}")
     if args.figures:
         figures = os.path.join(HERE, os.pardir, "docs", "figures")
         with tempfile.TemporaryDirectory() as folder:
             for path in nbdl.plot_nbdl(study.results["1635"], folder, volunteer=study.volunteers["1635"]):
-                target = os.path.join(figures, os.path.basename(path).replace("nbdl_", "nbdl_1635_", 1))
+                prefix = "nbdl_1635_" if args.neck == "lumped" else "nbdl_two_pivot_1635_"
+                target = os.path.join(figures, os.path.basename(path).replace("nbdl_", prefix, 1))
                 shutil.move(path, target)
                 print(f"written: {os.path.normpath(target)}")
     return 0

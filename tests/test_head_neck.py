@@ -1,6 +1,7 @@
 """ephc.validation.models.head_neck: the lumped Mortensen/Vasavada head-neck against the OpenSim moment-arm table, finite
 differences, hand-computed mass properties, the passive-torque sources and bad input."""
 
+import dataclasses
 import math
 
 import ephc.multibody as mb
@@ -187,3 +188,76 @@ def test_bad_input_is_rejected_and_the_model_stays_usable():
     assert model.n_dof == 0
     neck = hn.add_head_neck(model)
     assert model.n_dof == 6 and neck.muscles.size == 72
+
+
+# ------------------------------------------------ the two-pivot geometry (pivots at T1 and the occipital condyles)
+@pytest.fixture(scope="module")
+def two_pivot():
+    model = mb.Model(gravity=(0.0, 0.0, -9.81))
+    props = hn.HeadNeckProperties.default()
+    neck = hn.add_head_neck(model, properties=dataclasses.replace(props, upper_stop_stiffness=300.0), pivots="t1_oc")
+    return model, neck
+
+
+def test_two_pivot_centres_are_the_sources_c7_t1_and_c1_skull_joints(built, two_pivot):
+    """Pivots at the source's C7-T1 joint (T1's superior end-plate) and its C1-skull joint (the occipital
+    condyles), read from the parameter file's joint table independently of ``joint_centres``; the link is
+    135.9 mm long; the bodies, the markers and every neutral path length are the lumped model's (the same
+    points, only the joints move), and every vertebra's muscle points ride on the link."""
+    src = hn.load_source_model()
+    centres = hn.joint_centres(pivots="t1_oc")
+
+    def location(joint):  # the joint's parent-frame location through its parent chain (OpenSim axes)
+        parent, _, t_parent, _, _ = src.joints[joint]
+        origin, rotation = src.body_origins()[parent]
+        return hn.to_ephc(origin + rotation @ t_parent)
+
+    np.testing.assert_allclose(centres["lower"], location("auxt1jnt"), atol=1e-12)
+    np.testing.assert_allclose(centres["upper"], location("aux1jnt"), atol=1e-12)
+    np.testing.assert_allclose(centres["lower"], hn.t1_origin(), atol=1e-12)
+    assert np.linalg.norm(centres["upper"] - centres["lower"]) == pytest.approx(0.1359, abs=1e-4)
+    model, neck = two_pivot
+    lumped_model, lumped = built
+    assert neck.pivots == "t1_oc" and lumped.pivots == "lumped"
+    q0 = np.zeros(6)
+    # each model's frame has its origin at its lower joint: back to the source's spine frame
+    lumped_spine = lumped_model.marker_positions(q0) + hn.joint_centres()["lower"]
+    two_spine = model.marker_positions(q0) + centres["lower"]
+    for name in ("head_cg", "head_ear"):
+        np.testing.assert_allclose(two_spine[neck.markers[name]], lumped_spine[lumped.markers[name]], atol=1e-12)
+    np.testing.assert_allclose(model.muscle_lengths(q0), lumped_model.muscle_lengths(q0), atol=1e-12)
+    assert {group for points in neck.lumped_points.values() for group, _ in points} == {"parent", "neck", "head"}
+    assert all(hn.point_groups("t1_oc")[f"cerv{k}"] == "neck" for k in range(1, 8))
+    assert hn.point_groups("lumped") is hn.LUMPING
+    assert neck.head_mass == lumped.head_mass and neck.neck_mass == lumped.neck_mass
+
+
+def test_two_pivot_stops_per_pivot_match_the_solver(two_pivot):
+    """The upper pivot's own stop stiffness (upper_stop_stiffness) in the NumPy law and the C++ solver."""
+    model, neck = two_pivot
+    p = neck.properties
+    rng = np.random.default_rng(5)
+    for _ in range(3):
+        q = rng.uniform(-1.2, 1.2, model.n_dof)
+        qd = rng.uniform(-3.0, 3.0, model.n_dof)
+        tau = model.passive_torques(q, qd)
+        for joint in ("lower", "upper"):
+            dofs = list(neck.dofs[joint])
+            np.testing.assert_allclose(
+                tau[dofs], hn.passive_torque(p, joint, q[dofs], qd[dofs]), rtol=1e-12, atol=1e-12
+            )
+    half = 0.5 * p.upper_range[0]
+    tau = hn.passive_torque(p, "upper", [half + 0.1, 0, 0])
+    assert tau[0] == pytest.approx(-p.upper_stiffness[0] * (half + 0.1) - 300.0 * 0.01, rel=1e-12)
+    half = 0.5 * p.lower_range[0]
+    tau = hn.passive_torque(p, "lower", [half + 0.1, 0, 0])
+    assert tau[0] == pytest.approx(-p.lower_stiffness[0] * (half + 0.1) - 100.0 * 0.01, rel=1e-12)
+
+
+def test_two_pivot_bad_geometry_is_rejected():
+    with pytest.raises(ValueError, match=r"pivots = 'three' is unknown: must be one of \['lumped', 't1_oc'\]"):
+        hn.add_head_neck(mb.Model(), pivots="three")
+    with pytest.raises(ValueError, match="pivots = 'x' is unknown"):
+        hn.joint_centres(pivots="x")
+    with pytest.raises(ValueError, match="joint = 'middle' is unknown"):
+        hn.HeadNeckProperties.default().stop_stiffness_of("middle")

@@ -51,9 +51,10 @@ def ratings(runs):
 
 
 @pytest.mark.slow
-def test_head_is_held_still_under_gravity_without_a_pulse():
+@pytest.mark.parametrize("neck", ["lumped", "two_pivot"])
+def test_head_is_held_still_under_gravity_without_a_pulse(neck):
     still = np.array([[0.0, 0.0], [1000.0, 0.0]])  # 1 s, T1 at rest
-    r = nbdl.nbdl_frontal(still, active=True)
+    r = nbdl.nbdl_frontal(still, active=True, neck=neck)
     drift = np.hypot(r.head_x, r.head_z)
     assert r.time[-1] == pytest.approx(1000.0)
     assert np.max(drift) < 5.0  # mm over 1 s
@@ -160,6 +161,26 @@ def test_bad_files_and_parameters_are_rejected(tmp_path, subject):
         nbdl.nbdl_frontal(subject.t1_accel, record_dt=1.5e-4)
     with pytest.raises(ValueError, match=r"channel = 'head_y' is unknown"):
         nbdl.nbdl_frontal(subject.t1_accel, duration=0.01).channel("head_y")
+    with pytest.raises(ValueError, match=r"neck = 'three_pivot' is unknown: must be one of 'lumped', 'two_pivot'"):
+        nbdl.nbdl_frontal(subject.t1_accel, neck="three_pivot")
+
+
+def test_two_pivot_neck_starts_where_the_lumped_one_does():
+    """The two-pivot neck (pivots at T1 and the occipital condyles) on the T1 base: its lower pivot at T1's
+    origin, its upper pivot the source's C1-skull joint 135.9 mm away, the head CG at head_offset() and the
+    neutral path lengths the lumped setup's (only the joints moved); the setups are cached apart."""
+    from ephc.validation.models import head_neck as hn
+
+    lumped, two = nbdl.build(), nbdl.build(nbdl.NBDLOptions(neck="two_pivot"))
+    assert two is nbdl.build(nbdl.NBDLOptions(neck="two_pivot")) and two is not lumped
+    assert two.neck.pivots == "t1_oc" and lumped.neck.pivots == "lumped"
+    np.testing.assert_allclose(two.neck.joint_centres["lower"], 0.0, atol=1e-12)
+    oc = hn.to_ephc(hn.load_source_model().joint_location("aux1jnt")) - hn.t1_origin()
+    np.testing.assert_allclose(two.neck.joint_centres["upper"], oc, atol=1e-12)
+    for setup in (lumped, two):
+        cg = setup.model.marker_positions(setup.q0)[setup.neck.markers["head_cg"]]
+        np.testing.assert_allclose(cg[[0, 2]] * 1000.0, nbdl.head_offset(), atol=1e-9)
+    np.testing.assert_allclose(two.lengths0, lumped.lengths0, atol=1e-12)
 
 
 @pytest.mark.slow

@@ -31,7 +31,7 @@ import math
 import os
 import re
 from dataclasses import dataclass, field
-from typing import Dict, Tuple
+from typing import Dict, Optional, Tuple
 
 import numpy as np
 
@@ -41,6 +41,7 @@ __all__ = [
     "HeadNeck",
     "HeadNeckProperties",
     "JOINT_AXES",
+    "PIVOTS",
     "add_head_neck",
     "combine_mass_properties",
     "t1_origin",
@@ -323,7 +324,10 @@ class HeadNeckProperties:
 
     stiffness [N m/rad] (linear about neutral), damping [N m s/rad], the end stops at
     +-range/2 (Vasavada 1998 range of motion, symmetric) with stop stiffness [N m/rad^p],
-    exponent p and Hunt-Crossley damping [s/rad]. docs/head_neck.md gives each value's source.
+    exponent p and Hunt-Crossley damping [s/rad]; upper_stop_stiffness [N m/rad^p]: the upper joint's stop
+    stiffness where it differs from the lower's (None: stop_stiffness for both; the two-pivot neck's pivots at
+    T1 and the occipital condyles stop different structures, docs/nbdl_frontal.md "Two-pivot neck").
+    docs/head_neck.md gives each value's source.
     """
 
     lower_stiffness: Tuple[float, float, float]
@@ -335,6 +339,7 @@ class HeadNeckProperties:
     stop_stiffness: float = 100.0
     stop_exponent: float = 2.0
     stop_damping: float = 0.5
+    upper_stop_stiffness: Optional[float] = None
 
     @staticmethod
     def default():
@@ -348,6 +353,13 @@ class HeadNeckProperties:
         return HeadNeckProperties(
             lower_stiffness=k["lower"], upper_stiffness=k["upper"], lower_range=rom["lower"], upper_range=rom["upper"]
         )
+
+    def stop_stiffness_of(self, name):
+        """End-stop stiffness [N m/rad^p] of joint "lower" or "upper"."""
+        if name == "upper" and self.upper_stop_stiffness is not None:
+            return self.upper_stop_stiffness
+        self.joint(name)  # checks the name
+        return self.stop_stiffness
 
     def joint(self, name):
         """(stiffness, damping, range) of joint "lower" or "upper", each a 3-tuple."""
@@ -369,7 +381,7 @@ def passive_torque(properties, joint, angles, velocities=0.0):
     tau = -np.asarray(k) * q - np.asarray(c) * v
     below = np.maximum(-half - q, 0.0)
     above = np.maximum(q - half, 0.0)
-    p, ks, cs = properties.stop_exponent, properties.stop_stiffness, properties.stop_damping
+    p, ks, cs = properties.stop_exponent, properties.stop_stiffness_of(joint), properties.stop_damping
     tau = tau + np.where(below > 0, ks * below**p * np.maximum(0.0, 1.0 - cs * v), 0.0)
     tau = tau - np.where(above > 0, ks * above**p * np.maximum(0.0, 1.0 + cs * v), 0.0)
     return tau
@@ -397,7 +409,7 @@ class HeadNeck:
     "upper": (3,)} dof indices (flexion, bending, rotation); markers: {"head_cg", "head_ear", "t1"} marker
     indices; joint_centres: {"lower", "upper"} in the parent frame [m]; properties: HeadNeckProperties;
     material: MaterialLaw; prefix: the name prefix; head_mass, neck_mass [kg]; neck_com, head_com
-    (body frames) [m] and neck_inertia, head_inertia (3, 3) [kg m^2].
+    (body frames) [m] and neck_inertia, head_inertia (3, 3) [kg m^2]; pivots: the joint geometry (:data:`PIVOTS`).
     """
 
     table: MuscleTable
@@ -416,11 +428,23 @@ class HeadNeck:
     neck_inertia: np.ndarray
     head_inertia: np.ndarray
     lumped_points: Dict[str, tuple] = field(default_factory=dict)
+    pivots: str = "lumped"
 
     @property
     def dof_indices(self):
         """All six dof indices: lower (flexion, bending, rotation) then upper."""
         return np.array(self.dofs["lower"] + self.dofs["upper"])
+
+
+def point_groups(pivots="lumped"):
+    """Source body -> lumped body of the muscle points for a joint geometry of :data:`PIVOTS`: LUMPING for
+    "lumped"; for "t1_oc" the same rule ("half the rotation below", docs/decisions.md#neck-muscle-points) puts
+    every vertebra on the neck link, since the whole link turns about T1, below C7."""
+    if pivots not in PIVOTS:
+        raise ValueError(f"pivots = {pivots!r} is unknown: must be one of {list(PIVOTS)}")
+    if pivots == "lumped":
+        return LUMPING
+    return {**LUMPING, **{f"cerv{k}": "neck" for k in range(1, 8)}}
 
 
 def point_lumping():
@@ -440,16 +464,33 @@ def point_lumping():
 UPPER_JOINT_OFFSET = (0.013456, 0.0, -0.051559)
 
 
-def joint_centres(source=None, upper_offset=UPPER_JOINT_OFFSET):
-    """The lumped joint centres in the spine frame (ephc axes) [m]: {"lower", "upper"}.
+#: The joint geometries of :func:`add_head_neck` (docs/head_neck.md "Joint centres", "Two-pivot geometry"):
+#: "lumped" the coupling-weighted joint centres in the mid-neck (the default, the seated occupants'); "t1_oc"
+#: the two-pivot linkage of the NBDL analyses (Wismans et al. 1986): the lower pivot at T1 (the source's C7-T1
+#: joint centre, ``T1_JOINT``), the upper at the occipital condyles (its C1-skull joint centre, ``OC_JOINT``),
+#: the neck a rigid link between them.
+PIVOTS = ("lumped", "t1_oc")
+#: The source joint between C1 and the skull: its centre is the occipital condyles' (the "t1_oc" upper pivot).
+OC_JOINT = "aux1jnt"
 
-    Each starts from the coupling-weighted mean of its source joints' locations (flexion fractions,
+
+def joint_centres(source=None, upper_offset=UPPER_JOINT_OFFSET, pivots="lumped"):
+    """The joint centres in the spine frame (ephc axes) [m]: {"lower", "upper"}, for a geometry of
+    :data:`PIVOTS`.
+
+    "lumped": each starts from the coupling-weighted mean of its source joints' locations (flexion fractions,
     COUPLING): for a small rotation spread over joints k with fractions f_k, a point beyond them moves as if
     turned about sum f_k c_k, so muscles from the parent to the head keep their source moment arms to first
     order. The upper centre is then moved by ``upper_offset`` (UPPER_JOINT_OFFSET) [m]
-    (docs/head_neck.md "Joint centres").
+    (docs/head_neck.md "Joint centres"). "t1_oc": the source's C7-T1 joint centre (``T1_JOINT``) and its
+    C1-skull joint centre (``OC_JOINT``, the occipital condyles), 135.9 mm apart; ``upper_offset`` is not
+    used (docs/head_neck.md "Two-pivot geometry").
     """
     source = load_source_model() if source is None else source
+    if pivots not in PIVOTS:
+        raise ValueError(f"pivots = {pivots!r} is unknown: must be one of {list(PIVOTS)}")
+    if pivots == "t1_oc":
+        return {"lower": to_ephc(source.joint_location(T1_JOINT)), "upper": to_ephc(source.joint_location(OC_JOINT))}
     out = {}
     for joint, rows in COUPLING.items():
         f = np.array([r[1] for r in rows])
@@ -519,6 +560,7 @@ def add_head_neck(
     rotation=None,
     source=None,
     upper_offset=UPPER_JOINT_OFFSET,
+    pivots="lumped",
 ):
     """Adds the lumped head-neck to an ``ephc.multibody.Model`` and returns a :class:`HeadNeck`.
 
@@ -528,7 +570,9 @@ def add_head_neck(
     parent frame (default identity: parent axes = model axes x forward, y left, z up); prefix: prepended to
     every body, muscle and marker name (two necks in one model need different prefixes); properties:
     :class:`HeadNeckProperties` (default ``HeadNeckProperties.default()``); source: a parsed
-    :class:`SourceModel` (default the packaged Mortensen data); upper_offset: see ``joint_centres``.
+    :class:`SourceModel` (default the packaged Mortensen data); upper_offset: see ``joint_centres``; pivots:
+    the joint geometry, one of :data:`PIVOTS` ("lumped", default: the mid-neck joint centres; "t1_oc": pivots at
+    T1 and the occipital condyles, every vertebra's muscle points on the neck link, ``point_groups``).
 
     Adds bodies ``prefix+"lower_neck_r1"``, ``..._r2`` (massless), ``prefix+"neck"``, ``prefix+"upper_neck_r1"``,
     ``..._r2``, ``prefix+"head"``; 84 muscle paths (source names with the prefix) and markers
@@ -549,7 +593,8 @@ def add_head_neck(
         raise ValueError("rotation must be a (3, 3) proper rotation matrix")
     source = load_source_model() if source is None else source
     properties = HeadNeckProperties.default() if properties is None else properties
-    centres = joint_centres(source, upper_offset)
+    centres = joint_centres(source, upper_offset, pivots)
+    groups = point_groups(pivots)
     mass = _lumped_mass_properties(source)
     c_lower, c_upper = centres["lower"], centres["upper"]
     axes = rot @ np.array(JOINT_AXES).T
@@ -559,7 +604,11 @@ def add_head_neck(
         k, c, rom = properties.joint(name)
         limits = [
             multibody.EndStop(
-                -0.5 * r, 0.5 * r, properties.stop_stiffness, properties.stop_exponent, properties.stop_damping
+                -0.5 * r,
+                0.5 * r,
+                properties.stop_stiffness_of(name),
+                properties.stop_exponent,
+                properties.stop_damping,
             )
             for r in rom
         ]
@@ -605,14 +654,14 @@ def add_head_neck(
     for m in source.muscles:
         points = []
         for body, p in m.points:
-            group = LUMPING.get(body)
+            group = groups.get(body)
             if group is None:
                 raise ValueError(f"source muscle {m.name!r}: body {body!r} has no lumped body")
             target, centre, shift = frames[group]
             local = shift + rot @ (to_ephc(source.point_in_spine(body, p)) - centre)
             points.append((target, tuple(float(v) for v in local)))
         muscle_indices.append(model.add_muscle_path(prefix + m.name, points))
-        lumped[m.name] = tuple((LUMPING[b], pt) for (b, _), (_, pt) in zip(m.points, points))
+        lumped[m.name] = tuple((groups[b], pt) for (b, _), (_, pt) in zip(m.points, points))
     markers = {
         "head_cg": model.add_marker(prefix + "head_cg", head_name, tuple(head_com_local)),
         "head_ear": model.add_marker(
@@ -646,6 +695,7 @@ def add_head_neck(
         neck_inertia=neck_i,
         head_inertia=head_i,
         lumped_points=lumped,
+        pivots=pivots,
     )
 
 

@@ -81,6 +81,7 @@ __all__ = [
     "save",
     "simulate",
     "summarise",
+    "two_pivot_setting",
 ]
 
 #: Response channels: result attribute -> (data file prefix, unit), the NBDL records' response channels
@@ -104,6 +105,8 @@ FRAMES = ("T1", "sled")
 PRIMARY_WINDOW = (0.0, 200.0)
 WINDOWS = {"primary": PRIMARY_WINDOW, "full": None}
 _G = 9.80665
+#: NBDLOptions.neck -> the head-neck's joint geometry (``head_neck.PIVOTS``).
+NECK_PIVOTS = {"lumped": "lumped", "two_pivot": "t1_oc"}
 
 
 @dataclass(frozen=True)
@@ -130,6 +133,9 @@ class NBDLOptions:
       keeps its orientation / height whatever records are given.
     - neck_inclination: float [deg], default 0, in [-30, 30]: the start posture of the head-neck turned
       about T1's y axis (flexion positive) from the source's upright spine frame.
+    - neck: "lumped" (default) or "two_pivot": the head-neck's joint geometry, the mid-neck joint centres of
+      docs/head_neck.md or pivots at T1 and the occipital condyles with the neck a rigid link between them
+      (Wismans et al. 1986; ``head_neck.add_head_neck(pivots="t1_oc")``, docs/nbdl_frontal.md "Two-pivot neck").
 
     Frozen; checked once here (TypeError / ValueError naming the field, the value and the range).
     """
@@ -148,6 +154,7 @@ class NBDLOptions:
     use_t1_rotation: bool = True
     use_t1_z: bool = True
     neck_inclination: float = 0.0
+    neck: str = "lumped"
 
     def __post_init__(self):
         owner = type(self).__name__
@@ -180,6 +187,7 @@ class NBDLOptions:
             neck_inclination=check_real(
                 owner, "neck_inclination", self.neck_inclination, low=-30.0, high=30.0, unit="deg"
             ),
+            neck=check_choice(owner, "neck", self.neck, tuple(NECK_PIVOTS)),
         )
 
     @property
@@ -338,18 +346,18 @@ def _t1_motion(signal, name, scale, start, end, cutoff):
 
 def build(options=None, properties=None, cached=True):
     """Stage 1: the head-neck on the T1 base and the feedforward that holds it still at its start posture
-    under the options' gravity (an :class:`NBDLSetup`; only ``gravity``, ``co_contraction`` and
-    ``neck_inclination`` matter here).
+    under the options' gravity (an :class:`NBDLSetup`; only ``gravity``, ``co_contraction``,
+    ``neck_inclination`` and ``neck`` matter here).
 
     The base origin is T1's origin (``head_neck.t1_origin``, the source's C7-T1 joint centre): the T1
     records move and turn the base about that point. The lower neck joint sits where the source puts it
     relative to T1 (docs/nbdl_frontal.md "Frames").
     properties: ``HeadNeckProperties`` (default the documented). cached: reuse the setup of earlier calls
-    with the same gravity, co-contraction, inclination and properties (runs never change it); False builds
+    with the same gravity, co-contraction, inclination, neck and properties (runs never change it); False builds
     a new one.
     """
     options = options_from(NBDLOptions, options, {}, "build")
-    key = (options.gravity, options.co_contraction, options.neck_inclination, properties)
+    key = (options.gravity, options.co_contraction, options.neck_inclination, properties, options.neck)
     return _cached_setup(*key) if cached else _new_setup(*key)
 
 
@@ -359,14 +367,15 @@ def _pitch(angle):
     return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
 
 
-def _new_setup(gravity, co_contraction, inclination, properties):
+def _new_setup(gravity, co_contraction, inclination, properties, neck_geometry="lumped"):
     from ... import multibody
     from ..models import head_neck as hn
 
     model = multibody.Model(gravity=(0.0, 0.0, -9.81 if gravity else 0.0))
     turn = _pitch(math.radians(inclination))
-    lower = hn.joint_centres()["lower"] - hn.t1_origin()  # the lower joint relative to T1, spine axes [m]
-    neck = hn.add_head_neck(model, origin=turn @ lower, rotation=turn, properties=properties)
+    pivots = NECK_PIVOTS[neck_geometry]
+    lower = hn.joint_centres(pivots=pivots)["lower"] - hn.t1_origin()  # the lower joint relative to T1 [m]
+    neck = hn.add_head_neck(model, origin=turn @ lower, rotation=turn, properties=properties, pivots=pivots)
     q0 = np.zeros(model.n_dof)
     return NBDLSetup(
         model=model,
@@ -385,8 +394,8 @@ def _hold(model, neck, q, co_contraction):
 
 
 @lru_cache(maxsize=8)
-def _cached_setup(gravity, co_contraction, inclination, properties):
-    return _new_setup(gravity, co_contraction, inclination, properties)
+def _cached_setup(gravity, co_contraction, inclination, properties, neck_geometry="lumped"):
+    return _new_setup(gravity, co_contraction, inclination, properties, neck_geometry)
 
 
 def drive(t1_accel, t1_disp=None, t1_rotation=None, t1_z=None, options=None):
@@ -583,6 +592,7 @@ def summarise(setup, drive, options, run):
             gravity=options.gravity,
             t1_cutoff=options.t1_cutoff,
             neck_inclination=options.neck_inclination,
+            neck=options.neck,
             t1_rotation=turning,
             t1_z=vertical is not None,
             t1_disp=disp is not None,
@@ -612,7 +622,7 @@ def nbdl_frontal(
     t1_accel, t1_disp, t1_rotation, t1_z : the T1 records (see :func:`drive`).
     options : :class:`NBDLOptions` (or True / False: ``active``); ``fields``: overrides of its fields
         (active, kp, kd, delay, co_contraction, dt, integrator, record_dt, duration, gravity, t1_cutoff,
-        use_t1_rotation, use_t1_z, neck_inclination).
+        use_t1_rotation, use_t1_z, neck_inclination, neck).
     properties : ``HeadNeckProperties`` (default the documented).
     progress : None (silent), True (a bar on a terminal, else a line per stage), "bar", "log", a callable
         ``(done, total, label)`` or an ``ephc.validation.progress.Progress``.
@@ -636,6 +646,39 @@ def nbdl_frontal(
             result = summarise(setup, inputs, options, run)
     result.files = deprecated_out_dir("nbdl_frontal", out_dir, lambda folder: save(result, folder))
     return result
+
+
+#: The two-pivot neck's calibrated set (docs/nbdl_frontal.md "Two-pivot neck": the best of an ephc.study TPE
+#: search on all four shipped subjects, ``scripts/nbdl_calibration.py --neck two_pivot``, record
+#: docs/study/nbdl_two_pivot.study; every range there with its source): NBDLOptions fields and the flexion
+#: entries [0] of the HeadNeckProperties tuples, the other fields the documented defaults.
+TWO_PIVOT_CALIBRATION = {
+    "kp": None,
+}
+
+
+def two_pivot_setting(**fields):
+    """The two-pivot neck with its calibrated set (:data:`TWO_PIVOT_CALIBRATION`): (NBDLOptions with
+    ``neck="two_pivot"`` and the calibrated gains and co-contraction, plus ``fields``; HeadNeckProperties,
+    the documented defaults with the calibrated stops, stiffness and damping). Not the NBDL default: it rates
+    rotation and the accelerations better and head x and z worse (docs/nbdl_frontal.md "Two-pivot neck").
+    ``nbdl_frontal(..., options, properties=properties)`` runs it."""
+    from ..models.head_neck import HeadNeckProperties
+
+    properties = HeadNeckProperties.default()
+    option_fields, updates = {"neck": "two_pivot"}, {}
+    for name, value in TWO_PIVOT_CALIBRATION.items():
+        field_name, _, index = name.partition("[")
+        if not hasattr(properties, field_name):
+            option_fields[name] = value
+        elif index:
+            values = list(updates.get(field_name, getattr(properties, field_name)))
+            values[int(index.rstrip("]"))] = value
+            updates[field_name] = tuple(values)
+        else:
+            updates[field_name] = value
+    options = NBDLOptions(**{**option_fields, **fields})
+    return options, replace(properties, **updates)
 
 
 def hold_feedforward(model, neck, co_contraction=NBDLOptions.co_contraction, q=None):
@@ -879,6 +922,7 @@ def nbdl_study(
     options=None,
     windows=None,
     progress=None,
+    properties=None,
     **fields,
 ):
     """Both models (passive, active) driven by each subject's own T1 records (x acceleration, and its T1
@@ -893,7 +937,8 @@ def nbdl_study(
     subjects'; ``scoring.nbdl_reference(channel, folder)`` for a folder's; a channel missing from it is not
     rated against the average); rating_dt [ms] the grid of the ISO rating (1 ms: the same overall ratings as
     0.1 ms within 0.002, docs/nbdl_frontal.md). A subject's channels that have no file are not rated. One
-    :func:`build` serves every run. progress : as :func:`nbdl_frontal` (five stages per run: its four
+    :func:`build` serves every run. properties : the head-neck's ``HeadNeckProperties`` (default the
+    documented; :func:`two_pivot_setting` gives the two-pivot neck's calibrated set). progress : as :func:`nbdl_frontal` (five stages per run: its four
     and its ratings). out_dir, plots : deprecated (until ephc 0.3): ``save(study, folder, plots=...)``.
     Returns an :class:`NBDLStudy`.
     """
@@ -920,6 +965,7 @@ def nbdl_study(
                     replace(options, active=active),
                     t1_rotation=s.t1_rotation,
                     t1_z=s.t1_z,
+                    properties=properties,
                     progress=report,
                 )
                 pair[model] = r
