@@ -112,7 +112,8 @@ def defaults(study):
         if p.name.startswith("properties."):
             field, _, index = p.name[len("properties.") :].partition("[")
             value = getattr(properties, field)
-            out[p.name] = value[int(index.rstrip("]"))] if index else value
+            value = value[int(index.rstrip("]"))] if index else value
+            out[p.name] = properties.stop_stiffness_of("upper") if field == "upper_stop_stiffness" else value
         else:
             out[p.name] = getattr(options, p.name)
     return out
@@ -221,10 +222,13 @@ def report(study, figures, neck="lumped"):
         lines.append(f"| {out} | {number} | {rest:.3f} | {held:.3f} | {default:.3f} | {held - default:+.3f} |")
     refitted = refitted_leave_one_out(study, subjects, channels) if neck != "lumped" else []
     if refitted:
+        lumped = open_study("lumped")
+        _, _, lumped_default = lumped.run_params(defaults(lumped))
         lines += [
             "",
             "**Leave one subject out, searched again**: the same search on the other three subjects only, its best "
-            "rated on the one left out",
+            "rated on the one left out (mean over the six channels), beside the set searched on all four and the "
+            "lumped neck's defaults on that subject",
             "",
             "| left out | its best trial | mean on the three | mean on the one left out | all four's best on it | "
             "lumped defaults on it |",
@@ -232,7 +236,7 @@ def report(study, figures, neck="lumped"):
         ]
         for out, number, rest, held in refitted:
             on_it = float(np.mean([after[f"{out}.{c}"] for c in channels]))
-            default = float(np.mean([before[f"{out}.{c}"] for c in channels]))
+            default = float(np.mean([lumped_default[f"{out}.{c}"] for c in channels]))
             lines.append(f"| {out} | {number} | {rest:.3f} | {held:.3f} | {on_it:.3f} | {default:.3f} |")
     properties = HeadNeckProperties.default()
     settings = study.scenario.resolve(dict(best.params))

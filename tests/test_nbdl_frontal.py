@@ -225,21 +225,24 @@ def test_command_with_user_files_rates_like_the_arrays(tmp_path, runs_x_only, su
 
 
 @pytest.mark.slow
-def test_active_posture_control_recovers_from_a_kick():
-    """Default gains, 25 ms delay, gravity: after a 0.5 rad/s flexion kick at the lower joint the head comes back
-    (no sustained oscillation; with kp 10, kd 0.3 s a 3 Hz limit cycle of ~15 mm remains, docs/nbdl_frontal.md)."""
+@pytest.mark.parametrize("geometry", ["lumped", "two_pivot"])
+def test_active_posture_control_recovers_from_a_kick(geometry):
+    """Default gains (the two-pivot neck: its calibrated set), 25 ms delay, gravity: after a 0.5 rad/s flexion
+    kick at the lower joint the head comes back (no sustained oscillation; with kp 10, kd 0.3 s a 3 Hz limit
+    cycle of ~15 mm remains on the lumped neck, docs/nbdl_frontal.md)."""
     import ephc
     import ephc.multibody as mb
     from ephc.validation.models import head_neck as hn
 
+    options, properties = nbdl.two_pivot_setting() if geometry == "two_pivot" else (nbdl.NBDLOptions(), None)
     model = mb.Model(gravity=(0.0, 0.0, -9.81))
-    neck = hn.add_head_neck(model)
+    neck = hn.add_head_neck(model, properties=properties, pivots=nbdl.NECK_PIVOTS[options.neck])
     ff = design.hold_feedforward(
-        design.MultibodyAtRest(model, neck.table, neck.material, muscles=neck.muscles), np.zeros(6), 0.02
+        design.MultibodyAtRest(model, neck.table, neck.material, muscles=neck.muscles),
+        np.zeros(6),
+        options.co_contraction,
     )
-    ctrl = neck.table.controller(
-        neck.material, ephc.HatzeParams(), kp=nbdl.DEFAULTS["kp"], kd=nbdl.DEFAULTS["kd"], delay=nbdl.DEFAULTS["delay"]
-    )
+    ctrl = neck.table.controller(neck.material, ephc.HatzeParams(), kp=options.kp, kd=options.kd, delay=options.delay)
     ctrl.set_target_length(model.muscle_lengths(np.zeros(6)))
     ctrl.set_open_loop(ff.stimulation)
     qdot0 = np.zeros(6)
@@ -619,3 +622,70 @@ def test_four_subjects_rotation_and_accelerations_meet_the_acceptance(study):
     assert np.mean(ratings["head_rotation"]) >= 0.8 and np.min(ratings["head_rotation"]) >= 0.7
     for channel in nbdl.ACCELERATIONS:
         assert np.mean(ratings[channel]) >= 0.7, channel
+
+
+# ------------------------------------------------ the two-pivot neck's calibrated set (docs/decisions.md#nbdl-two-pivot)
+@pytest.fixture(scope="module")
+def two_pivot_study():
+    options, properties = nbdl.two_pivot_setting()
+    return nbdl.nbdl_study(options=options, properties=properties)
+
+
+def test_two_pivot_setting_is_the_documented_calibration():
+    """two_pivot_setting() carries TWO_PIVOT_CALIBRATION onto the options and the default properties (flexion
+    entries only), and extra fields override; the calibration is inside its documented ranges."""
+    from ephc.validation.models import head_neck as hn
+
+    options, properties = nbdl.two_pivot_setting(active=False)
+    c = nbdl.TWO_PIVOT_CALIBRATION
+    assert options.neck == "two_pivot" and not options.active
+    assert (options.kp, options.kd, options.co_contraction) == (c["kp"], c["kd"], c["co_contraction"])
+    default = hn.HeadNeckProperties.default()
+    assert properties.lower_range == (c["lower_range[0]"],) + default.lower_range[1:]
+    assert properties.upper_damping == (c["upper_damping[0]"],) + default.upper_damping[1:]
+    assert (properties.stop_stiffness, properties.upper_stop_stiffness) == (c["stop_stiffness"], 154.6)
+    assert properties.lower_stiffness[1:] == default.lower_stiffness[1:]
+    ranges = {  # docs/nbdl_frontal.md "Two-pivot neck", scripts/nbdl_calibration.py SPACE_TWO_PIVOT
+        "kp": (0.5, 2.0),
+        "kd": (0.05, 0.2),
+        "co_contraction": (0.02, 0.3),
+        "stop_stiffness": (25.0, 500.0),
+        "upper_stop_stiffness": (25.0, 500.0),
+        "stop_damping": (0.1, 2.0),
+        "lower_range[0]": (1.0734, 1.789),
+        "upper_range[0]": (0.5236, 0.8727),
+        "lower_stiffness[0]": (8.3, 14.0),
+        "upper_stiffness[0]": (23.2, 39.2),
+        "lower_damping[0]": (0.33, 3.0),
+        "upper_damping[0]": (0.17, 1.5),
+    }
+    assert set(ranges) == set(c)
+    for name, (low, high) in ranges.items():
+        assert low <= c[name] <= high, name
+
+
+@pytest.mark.slow
+def test_documented_two_pivot_ratings_table_is_current(two_pivot_study):
+    """docs/nbdl_frontal.md holds the table ``scripts/nbdl_ratings_table.py --neck two_pivot --write`` makes."""
+    import os
+
+    path = os.path.join(os.path.dirname(__file__), os.pardir, "docs", "nbdl_frontal.md")
+    with open(path) as handle:
+        text = handle.read()
+    block = text.split("<!-- ratings-two-pivot:begin -->\n", 1)[1].split("<!-- ratings-two-pivot:end -->", 1)[0]
+    assert block == two_pivot_study.tables()
+
+
+@pytest.mark.slow
+def test_two_pivot_neck_turns_the_head_like_the_volunteers(two_pivot_study, study):
+    """The two-pivot neck's calibrated set, primary window, active model against each subject: head rotation
+    meets the acceptance (>= 0.8 on average, none below 0.7) and the x acceleration too; it rates rotation and
+    the angular acceleration above the lumped default and head x below it (why it is an option)."""
+    two, lumped = _primary(two_pivot_study), _primary(study)
+    assert np.mean(two["head_rotation"]) >= 0.8 and np.min(two["head_rotation"]) >= 0.7, two["head_rotation"]
+    assert np.mean(two["head_accel_x"]) >= 0.7, two["head_accel_x"]
+    for channel in ("head_rotation", "head_angular_accel"):
+        assert np.mean(two[channel]) > np.mean(lumped[channel]) + 0.05, channel
+    assert np.mean(two["head_x"]) < np.mean(lumped["head_x"])
+    every = [np.mean([v for c in nbdl.CHANNELS for v in ratings[c]]) for ratings in (two, lumped)]
+    assert every[0] > every[1] + 0.03, every

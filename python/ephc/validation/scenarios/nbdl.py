@@ -650,10 +650,22 @@ def nbdl_frontal(
 
 #: The two-pivot neck's calibrated set (docs/nbdl_frontal.md "Two-pivot neck": the best of an ephc.study TPE
 #: search on all four shipped subjects, ``scripts/nbdl_calibration.py --neck two_pivot``, record
-#: docs/study/nbdl_two_pivot.study; every range there with its source): NBDLOptions fields and the flexion
-#: entries [0] of the HeadNeckProperties tuples, the other fields the documented defaults.
+#: docs/study/nbdl_two_pivot.study, trial 204, to 4 digits; every range there with its source): NBDLOptions
+#: fields, HeadNeckProperties fields and the flexion entries [0] of its tuples [rad, N m/rad, N m s/rad,
+#: N m/rad^2, s/rad]; the other fields the documented defaults.
 TWO_PIVOT_CALIBRATION = {
-    "kp": None,
+    "kp": 0.7761,
+    "kd": 0.1729,
+    "co_contraction": 0.04967,
+    "stop_stiffness": 142.2,
+    "stop_damping": 0.1505,
+    "lower_range[0]": 1.177,
+    "upper_range[0]": 0.5589,
+    "lower_stiffness[0]": 13.52,
+    "upper_stiffness[0]": 33.85,
+    "lower_damping[0]": 2.956,
+    "upper_damping[0]": 0.1915,
+    "upper_stop_stiffness": 154.6,
 }
 
 
