@@ -113,20 +113,26 @@ def test_joint_stiffness_from_voo_1998_through_the_coupling():
     assert p.upper_range[1] == pytest.approx(math.radians(13.0))
 
 
-def test_passive_torque_law_matches_the_solver(built):
-    """The documented passive law (hn.passive_torque, NumPy) against the C++ multibody passive torques."""
-    model, neck = built
-    rng = np.random.default_rng(3)
-    p = neck.properties
-    for _ in range(5):
-        q = rng.uniform(-1.0, 1.0, model.n_dof)
+def _law_matches_the_solver(model, neck, seed, samples, spread):
+    """hn.passive_torque (NumPy) equals the C++ multibody passive torques at random states (angles within
+    +-spread [rad], rates within +-3 rad/s)."""
+    rng = np.random.default_rng(seed)
+    for _ in range(samples):
+        q = rng.uniform(-spread, spread, model.n_dof)
         qd = rng.uniform(-3.0, 3.0, model.n_dof)
         tau = model.passive_torques(q, qd)
         for joint in ("lower", "upper"):
             dofs = list(neck.dofs[joint])
             np.testing.assert_allclose(
-                tau[dofs], hn.passive_torque(p, joint, q[dofs], qd[dofs]), rtol=1e-12, atol=1e-12
+                tau[dofs], hn.passive_torque(neck.properties, joint, q[dofs], qd[dofs]), rtol=1e-12, atol=1e-12
             )
+
+
+def test_passive_torque_law_matches_the_solver(built):
+    """The documented passive law (hn.passive_torque, NumPy) against the C++ multibody passive torques."""
+    model, neck = built
+    p = neck.properties
+    _law_matches_the_solver(model, neck, seed=3, samples=5, spread=1.0)
     # beyond the flexion stop by 0.1 rad at rest: spring plus the quadratic stop 100 N m/rad^2 * 0.1^2
     assert (p.stop_stiffness, p.stop_exponent) == (100.0, 2.0)
     half = 0.5 * p.lower_range[0]
@@ -236,16 +242,7 @@ def test_two_pivot_stops_per_pivot_match_the_solver(two_pivot):
     """The upper pivot's own stop stiffness (upper_stop_stiffness) in the NumPy law and the C++ solver."""
     model, neck = two_pivot
     p = neck.properties
-    rng = np.random.default_rng(5)
-    for _ in range(3):
-        q = rng.uniform(-1.2, 1.2, model.n_dof)
-        qd = rng.uniform(-3.0, 3.0, model.n_dof)
-        tau = model.passive_torques(q, qd)
-        for joint in ("lower", "upper"):
-            dofs = list(neck.dofs[joint])
-            np.testing.assert_allclose(
-                tau[dofs], hn.passive_torque(p, joint, q[dofs], qd[dofs]), rtol=1e-12, atol=1e-12
-            )
+    _law_matches_the_solver(model, neck, seed=5, samples=3, spread=1.2)
     half = 0.5 * p.upper_range[0]
     tau = hn.passive_torque(p, "upper", [half + 0.1, 0, 0])
     assert tau[0] == pytest.approx(-p.upper_stiffness[0] * (half + 0.1) - 300.0 * 0.01, rel=1e-12)

@@ -584,16 +584,20 @@ def _primary(study, model="active", reference="subject"):
     return out
 
 
-@pytest.mark.slow
-def test_documented_ratings_table_is_current(study):
-    """docs/nbdl_frontal.md holds the table ``scripts/nbdl_ratings_table.py --write`` makes now."""
+def _documented_block(name):
+    """The block of docs/nbdl_frontal.md between ``<!-- name:begin -->`` and ``<!-- name:end -->``."""
     import os
 
     path = os.path.join(os.path.dirname(__file__), os.pardir, "docs", "nbdl_frontal.md")
     with open(path) as handle:
         text = handle.read()
-    block = text.split("<!-- ratings:begin -->\n", 1)[1].split("<!-- ratings:end -->", 1)[0]
-    assert block == study.tables()
+    return text.split(f"<!-- {name}:begin -->\n", 1)[1].split(f"<!-- {name}:end -->", 1)[0]
+
+
+@pytest.mark.slow
+def test_documented_ratings_table_is_current(study):
+    """docs/nbdl_frontal.md holds the table ``scripts/nbdl_ratings_table.py --write`` makes now."""
+    assert _documented_block("ratings") == study.tables()
     assert len(study.ratings) == 4 * 2 * 2 * 2 * 6  # subjects x models x references x windows x channels
 
 
@@ -667,13 +671,7 @@ def test_two_pivot_setting_is_the_documented_calibration():
 @pytest.mark.slow
 def test_documented_two_pivot_ratings_table_is_current(two_pivot_study):
     """docs/nbdl_frontal.md holds the table ``scripts/nbdl_ratings_table.py --neck two_pivot --write`` makes."""
-    import os
-
-    path = os.path.join(os.path.dirname(__file__), os.pardir, "docs", "nbdl_frontal.md")
-    with open(path) as handle:
-        text = handle.read()
-    block = text.split("<!-- ratings-two-pivot:begin -->\n", 1)[1].split("<!-- ratings-two-pivot:end -->", 1)[0]
-    assert block == two_pivot_study.tables()
+    assert _documented_block("ratings-two-pivot") == two_pivot_study.tables()
 
 
 @pytest.mark.slow

@@ -135,7 +135,8 @@ class NBDLOptions:
       about T1's y axis (flexion positive) from the source's upright spine frame.
     - neck: "lumped" (default) or "two_pivot": the head-neck's joint geometry, the mid-neck joint centres of
       docs/head_neck.md or pivots at T1 and the occipital condyles with the neck a rigid link between them
-      (Wismans et al. 1986; ``head_neck.add_head_neck(pivots="t1_oc")``, docs/nbdl_frontal.md "Two-pivot neck").
+      (Wismans et al. 1986; ``head_neck.add_head_neck(pivots="t1_oc")``, docs/nbdl_frontal.md "Two-pivot neck";
+      an option, docs/decisions.md#nbdl-two-pivot; :func:`two_pivot_setting` gives its calibrated set).
 
     Frozen; checked once here (TypeError / ValueError naming the field, the value and the range).
     """
