@@ -70,6 +70,7 @@ BAD_OPTIONS = [
     (NBDLOptions, "use_t1_rotation", 0, TypeError, "must be True or False"),
     (NBDLOptions, "use_t1_z", "yes", TypeError, "must be True or False"),
     (NBDLOptions, "neck_inclination", 45.0, ValueError, "must be in [-30, 30] [deg]"),
+    (NBDLOptions, "neck", "three_pivot", ValueError, "is unknown: must be one of 'lumped', 'two_pivot'"),
 ]
 
 
@@ -123,7 +124,23 @@ def test_defaults_are_the_documented_ones():
     m = ManoeuvreOptions()
     assert dataclasses.astuple(m) == (True, None, 5e-4, 4, 0.85, 0.5, "passive", None, None, None)
     n = NBDLOptions()
-    assert dataclasses.astuple(n) == (True, 1.0, 0.1, 0.025, 0.02, 1e-4, "rk4", 5e-4, None, True, 30.0, True, True, 0.0)
+    assert dataclasses.astuple(n) == (
+        True,
+        1.0,
+        0.1,
+        0.025,
+        0.02,
+        1e-4,
+        "rk4",
+        5e-4,
+        None,
+        True,
+        30.0,
+        True,
+        True,
+        0.0,
+        "lumped",
+    )
     assert n.record_every == 5
 
 
