@@ -51,9 +51,10 @@ def ratings(runs):
 
 
 @pytest.mark.slow
-def test_head_is_held_still_under_gravity_without_a_pulse():
+@pytest.mark.parametrize("neck", ["lumped", "two_pivot"])
+def test_head_is_held_still_under_gravity_without_a_pulse(neck):
     still = np.array([[0.0, 0.0], [1000.0, 0.0]])  # 1 s, T1 at rest
-    r = nbdl.nbdl_frontal(still, active=True)
+    r = nbdl.nbdl_frontal(still, active=True, neck=neck)
     drift = np.hypot(r.head_x, r.head_z)
     assert r.time[-1] == pytest.approx(1000.0)
     assert np.max(drift) < 5.0  # mm over 1 s
@@ -160,6 +161,26 @@ def test_bad_files_and_parameters_are_rejected(tmp_path, subject):
         nbdl.nbdl_frontal(subject.t1_accel, record_dt=1.5e-4)
     with pytest.raises(ValueError, match=r"channel = 'head_y' is unknown"):
         nbdl.nbdl_frontal(subject.t1_accel, duration=0.01).channel("head_y")
+    with pytest.raises(ValueError, match=r"neck = 'three_pivot' is unknown: must be one of 'lumped', 'two_pivot'"):
+        nbdl.nbdl_frontal(subject.t1_accel, neck="three_pivot")
+
+
+def test_two_pivot_neck_starts_where_the_lumped_one_does():
+    """The two-pivot neck (pivots at T1 and the occipital condyles) on the T1 base: its lower pivot at T1's
+    origin, its upper pivot the source's C1-skull joint 135.9 mm away, the head CG at head_offset() and the
+    neutral path lengths the lumped setup's (only the joints moved); the setups are cached apart."""
+    from ephc.validation.models import head_neck as hn
+
+    lumped, two = nbdl.build(), nbdl.build(nbdl.NBDLOptions(neck="two_pivot"))
+    assert two is nbdl.build(nbdl.NBDLOptions(neck="two_pivot")) and two is not lumped
+    assert two.neck.pivots == "t1_oc" and lumped.neck.pivots == "lumped"
+    np.testing.assert_allclose(two.neck.joint_centres["lower"], 0.0, atol=1e-12)
+    oc = hn.to_ephc(hn.load_source_model().joint_location("aux1jnt")) - hn.t1_origin()
+    np.testing.assert_allclose(two.neck.joint_centres["upper"], oc, atol=1e-12)
+    for setup in (lumped, two):
+        cg = setup.model.marker_positions(setup.q0)[setup.neck.markers["head_cg"]]
+        np.testing.assert_allclose(cg[[0, 2]] * 1000.0, nbdl.head_offset(), atol=1e-9)
+    np.testing.assert_allclose(two.lengths0, lumped.lengths0, atol=1e-12)
 
 
 @pytest.mark.slow
@@ -204,21 +225,24 @@ def test_command_with_user_files_rates_like_the_arrays(tmp_path, runs_x_only, su
 
 
 @pytest.mark.slow
-def test_active_posture_control_recovers_from_a_kick():
-    """Default gains, 25 ms delay, gravity: after a 0.5 rad/s flexion kick at the lower joint the head comes back
-    (no sustained oscillation; with kp 10, kd 0.3 s a 3 Hz limit cycle of ~15 mm remains, docs/nbdl_frontal.md)."""
+@pytest.mark.parametrize("geometry", ["lumped", "two_pivot"])
+def test_active_posture_control_recovers_from_a_kick(geometry):
+    """Default gains (the two-pivot neck: its calibrated set), 25 ms delay, gravity: after a 0.5 rad/s flexion
+    kick at the lower joint the head comes back (no sustained oscillation; with kp 10, kd 0.3 s a 3 Hz limit
+    cycle of ~15 mm remains on the lumped neck, docs/nbdl_frontal.md)."""
     import ephc
     import ephc.multibody as mb
     from ephc.validation.models import head_neck as hn
 
+    options, properties = nbdl.two_pivot_setting() if geometry == "two_pivot" else (nbdl.NBDLOptions(), None)
     model = mb.Model(gravity=(0.0, 0.0, -9.81))
-    neck = hn.add_head_neck(model)
+    neck = hn.add_head_neck(model, properties=properties, pivots=nbdl.NECK_PIVOTS[options.neck])
     ff = design.hold_feedforward(
-        design.MultibodyAtRest(model, neck.table, neck.material, muscles=neck.muscles), np.zeros(6), 0.02
+        design.MultibodyAtRest(model, neck.table, neck.material, muscles=neck.muscles),
+        np.zeros(6),
+        options.co_contraction,
     )
-    ctrl = neck.table.controller(
-        neck.material, ephc.HatzeParams(), kp=nbdl.DEFAULTS["kp"], kd=nbdl.DEFAULTS["kd"], delay=nbdl.DEFAULTS["delay"]
-    )
+    ctrl = neck.table.controller(neck.material, ephc.HatzeParams(), kp=options.kp, kd=options.kd, delay=options.delay)
     ctrl.set_target_length(model.muscle_lengths(np.zeros(6)))
     ctrl.set_open_loop(ff.stimulation)
     qdot0 = np.zeros(6)
@@ -560,16 +584,20 @@ def _primary(study, model="active", reference="subject"):
     return out
 
 
-@pytest.mark.slow
-def test_documented_ratings_table_is_current(study):
-    """docs/nbdl_frontal.md holds the table ``scripts/nbdl_ratings_table.py --write`` makes now."""
+def _documented_block(name):
+    """The block of docs/nbdl_frontal.md between ``<!-- name:begin -->`` and ``<!-- name:end -->``."""
     import os
 
     path = os.path.join(os.path.dirname(__file__), os.pardir, "docs", "nbdl_frontal.md")
     with open(path) as handle:
         text = handle.read()
-    block = text.split("<!-- ratings:begin -->\n", 1)[1].split("<!-- ratings:end -->", 1)[0]
-    assert block == study.tables()
+    return text.split(f"<!-- {name}:begin -->\n", 1)[1].split(f"<!-- {name}:end -->", 1)[0]
+
+
+@pytest.mark.slow
+def test_documented_ratings_table_is_current(study):
+    """docs/nbdl_frontal.md holds the table ``scripts/nbdl_ratings_table.py --write`` makes now."""
+    assert _documented_block("ratings") == study.tables()
     assert len(study.ratings) == 4 * 2 * 2 * 2 * 6  # subjects x models x references x windows x channels
 
 
@@ -598,3 +626,64 @@ def test_four_subjects_rotation_and_accelerations_meet_the_acceptance(study):
     assert np.mean(ratings["head_rotation"]) >= 0.8 and np.min(ratings["head_rotation"]) >= 0.7
     for channel in nbdl.ACCELERATIONS:
         assert np.mean(ratings[channel]) >= 0.7, channel
+
+
+# ------------------------------------------------ the two-pivot neck's calibrated set (docs/decisions.md#nbdl-two-pivot)
+@pytest.fixture(scope="module")
+def two_pivot_study():
+    options, properties = nbdl.two_pivot_setting()
+    return nbdl.nbdl_study(options=options, properties=properties)
+
+
+def test_two_pivot_setting_is_the_documented_calibration():
+    """two_pivot_setting() carries TWO_PIVOT_CALIBRATION onto the options and the default properties (flexion
+    entries only), and extra fields override; the calibration is inside its documented ranges."""
+    from ephc.validation.models import head_neck as hn
+
+    options, properties = nbdl.two_pivot_setting(active=False)
+    c = nbdl.TWO_PIVOT_CALIBRATION
+    assert options.neck == "two_pivot" and not options.active
+    assert (options.kp, options.kd, options.co_contraction) == (c["kp"], c["kd"], c["co_contraction"])
+    default = hn.HeadNeckProperties.default()
+    assert properties.lower_range == (c["lower_range[0]"],) + default.lower_range[1:]
+    assert properties.upper_damping == (c["upper_damping[0]"],) + default.upper_damping[1:]
+    assert (properties.stop_stiffness, properties.upper_stop_stiffness) == (c["stop_stiffness"], 154.6)
+    assert properties.lower_stiffness[1:] == default.lower_stiffness[1:]
+    ranges = {  # docs/nbdl_frontal.md "Two-pivot neck", scripts/nbdl_calibration.py SPACE_TWO_PIVOT
+        "kp": (0.5, 2.0),
+        "kd": (0.05, 0.2),
+        "co_contraction": (0.02, 0.3),
+        "stop_stiffness": (25.0, 500.0),
+        "upper_stop_stiffness": (25.0, 500.0),
+        "stop_damping": (0.1, 2.0),
+        "lower_range[0]": (1.0734, 1.789),
+        "upper_range[0]": (0.5236, 0.8727),
+        "lower_stiffness[0]": (8.3, 14.0),
+        "upper_stiffness[0]": (23.2, 39.2),
+        "lower_damping[0]": (0.33, 3.0),
+        "upper_damping[0]": (0.17, 1.5),
+    }
+    assert set(ranges) == set(c)
+    for name, (low, high) in ranges.items():
+        assert low <= c[name] <= high, name
+
+
+@pytest.mark.slow
+def test_documented_two_pivot_ratings_table_is_current(two_pivot_study):
+    """docs/nbdl_frontal.md holds the table ``scripts/nbdl_ratings_table.py --neck two_pivot --write`` makes."""
+    assert _documented_block("ratings-two-pivot") == two_pivot_study.tables()
+
+
+@pytest.mark.slow
+def test_two_pivot_neck_turns_the_head_like_the_volunteers(two_pivot_study, study):
+    """The two-pivot neck's calibrated set, primary window, active model against each subject: head rotation
+    meets the acceptance (>= 0.8 on average, none below 0.7) and the x acceleration too; it rates rotation and
+    the angular acceleration above the lumped default and head x below it (why it is an option)."""
+    two, lumped = _primary(two_pivot_study), _primary(study)
+    assert np.mean(two["head_rotation"]) >= 0.8 and np.min(two["head_rotation"]) >= 0.7, two["head_rotation"]
+    assert np.mean(two["head_accel_x"]) >= 0.7, two["head_accel_x"]
+    for channel in ("head_rotation", "head_angular_accel"):
+        assert np.mean(two[channel]) > np.mean(lumped[channel]) + 0.05, channel
+    assert np.mean(two["head_x"]) < np.mean(lumped["head_x"])
+    every = [np.mean([v for c in nbdl.CHANNELS for v in ratings[c]]) for ratings in (two, lumped)]
+    assert every[0] > every[1] + 0.03, every

@@ -15,8 +15,8 @@ was regenerated without the pages) and when a source's output no longer matches 
 Whole tables quoted from scenario runs (:data:`TABLES`) sit between ``<!-- <marker>:begin -->`` and
 ``<!-- <marker>:end -->`` in their page; ``ephc docs`` rewrites them too, and ``--check`` compares
 each number of the fresh table with the page's within the table's tolerance (the text must match).
-The NBDL ratings table (the study takes ~14 s CPU; tests/test_nbdl_frontal.py runs it anyway and checks
-the page's table) is part of ``ephc docs``; the occupant time-step study (12 runs, ~12 s CPU that nothing
+The NBDL ratings tables of the default and the two-pivot neck (each study takes ~14 s CPU;
+tests/test_nbdl_frontal.py runs both anyway and checks the page's tables) are part of ``ephc docs``; the occupant time-step study (12 runs, ~12 s CPU that nothing
 else in the test suite needs; measured on two shared cores, load 4) only of ``ephc docs --all``, and its
 test checks the cheap part: the rows at the default step are the stored default runs' values.
 """
@@ -36,6 +36,8 @@ __all__ = [
     "marked_values",
     "main_from_args",
     "nbdl_ratings_table",
+    "nbdl_study_of",
+    "nbdl_two_pivot_ratings_table",
     "occupant_dt_table",
     "read_block",
     "replace_block",
@@ -83,12 +85,28 @@ SOURCES = {
 }
 
 
-def nbdl_ratings_table():
-    """The ratings tables of docs/nbdl_frontal.md: ``nbdl_study().tables()`` (the shipped subjects, each
-    driven by its own T1 records, default NBDLOptions, the primary 0-200 ms window and the full record)."""
+def nbdl_study_of(neck="lumped"):
+    """The NBDL study (the shipped subjects, each driven by its own T1 records, the primary 0-200 ms window
+    and the full record) of the default model ("lumped") or of the two-pivot neck's calibrated set
+    ("two_pivot", ``nbdl.two_pivot_setting()``)."""
     from .validation.scenarios import nbdl
 
-    return nbdl.nbdl_study().tables()
+    if neck == "lumped":
+        return nbdl.nbdl_study()
+    if neck == "two_pivot":
+        options, properties = nbdl.two_pivot_setting()
+        return nbdl.nbdl_study(options=options, properties=properties)
+    raise ValueError(f"neck = {neck!r} is not one of 'lumped', 'two_pivot'")
+
+
+def nbdl_ratings_table():
+    """The ratings tables of docs/nbdl_frontal.md for the default model: ``nbdl_study().tables()``."""
+    return nbdl_study_of("lumped").tables()
+
+
+def nbdl_two_pivot_ratings_table():
+    """The ratings tables of docs/nbdl_frontal.md "Two-pivot neck": its calibrated set's study tables."""
+    return nbdl_study_of("two_pivot").tables()
 
 
 #: The time steps [s] of the occupant time-step study (RK4; 0.5 ms is the default).
@@ -127,6 +145,14 @@ TABLES = {
         nbdl_ratings_table,
         0.01,
         "nbdl_study() with its defaults (ISO/TS 18571 ratings, 2 decimals)",
+        True,
+    ),
+    "nbdl-ratings-two-pivot": (
+        os.path.join("docs", "nbdl_frontal.md"),
+        "ratings-two-pivot",
+        nbdl_two_pivot_ratings_table,
+        0.01,
+        "nbdl_study() of the two-pivot neck's calibrated set (ISO/TS 18571 ratings, 2 decimals)",
         True,
     ),
     "occupant-dt": (
