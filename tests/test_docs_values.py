@@ -87,13 +87,14 @@ def test_tables_blocks_read_replace_and_compare():
     ]
 
 
-def test_docs_runs_the_nbdl_table_by_default_and_the_dt_study_with_all():
+def test_docs_runs_the_nbdl_tables_by_default_and_the_dt_study_with_all():
     import argparse
 
     parser = argparse.ArgumentParser()
     docs_values.add_arguments(parser)
-    assert docs_values._selected(parser.parse_args([])) == (list(docs_values.SOURCES), ["nbdl-ratings"])
-    assert docs_values._selected(parser.parse_args(["--all"]))[1] == ["nbdl-ratings", "occupant-dt"]
+    nbdl_tables = ["nbdl-ratings", "nbdl-ratings-two-pivot"]
+    assert docs_values._selected(parser.parse_args([])) == (list(docs_values.SOURCES), nbdl_tables)
+    assert docs_values._selected(parser.parse_args(["--all"]))[1] == nbdl_tables + ["occupant-dt"]
     assert docs_values._selected(parser.parse_args(["--sources", "occupant-dt,elbow"])) == (["elbow"], ["occupant-dt"])
     with pytest.raises(ValueError, match=r"--sources 'nbdl' is unknown: must be one of 'elbow', 'occupant', "):
         docs_values._selected(parser.parse_args(["--sources", "nbdl"]))
